@@ -5,3 +5,28 @@ from .problem import Conflict, Geometry, PathGeometry, Problem, Vehicle, load_pr
 from .schedule import Schedule, Status
 
 __version__ = "0.1.0"
+from .api import plan, smooth, solve
+from .plan import Plan, load_plan
+from .verify import Report, Violation, verify
+
+__all__ = [
+    "Conflict",
+    "Geometry",
+    "InfeasibleError",
+    "PathGeometry",
+    "Plan",
+    "Problem",
+    "ProblemError",
+    "Report",
+    "Schedule",
+    "SolverError",
+    "Status",
+    "TrafficOptError",
+    "Vehicle",
+    "load_plan",
+    "load_problem",
+    "plan",
+    "smooth",
+    "solve",
+    "verify",
+]

@@ -1,0 +1,111 @@
+"""HiGHS through highspy, handing it the sparse matrices directly (no modelling layer).
+
+This is the real-time path: no canonicalisation, one ``passModel`` and one ``run``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import threading
+import time
+
+import highspy
+import numpy as np
+
+from traffic_opt.schedule import Status
+
+from . import LinearProgram, LinearResult
+
+_STATUS = {
+    highspy.HighsModelStatus.kOptimal: Status.OPTIMAL,
+    highspy.HighsModelStatus.kInfeasible: Status.INFEASIBLE,
+    highspy.HighsModelStatus.kTimeLimit: Status.TIME_LIMIT,
+    highspy.HighsModelStatus.kIterationLimit: Status.TIME_LIMIT,
+    highspy.HighsModelStatus.kInterrupt: Status.TIME_LIMIT,
+}
+
+
+_local = threading.local()
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Silence fd 1 (HiGHS prints its banner from C++ when an instance is created)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _instance() -> highspy.Highs:
+    """One reusable HiGHS instance per thread: creating one costs time and prints a banner."""
+    h = getattr(_local, "highs", None)
+    if h is None:
+        try:
+            with _quiet_stdout():
+                h = highspy.Highs()
+        except OSError:  # no usable fd 1 (rare embedded setups): accept the banner
+            h = highspy.Highs()
+        _local.highs = h
+    else:
+        h.clearModel()
+        h.clearSolver()
+    return h
+
+
+def solve(program: LinearProgram, *, time_limit_s=None, verbose=False) -> LinearResult:
+    t0 = time.perf_counter()
+    a = program.a.tocsc()
+    lp = highspy.HighsLp()
+    lp.num_col_ = program.n_variables
+    lp.num_row_ = program.n_constraints
+    lp.col_cost_ = np.asarray(program.c, dtype=float)
+    lp.col_lower_ = np.asarray(program.lo, dtype=float)
+    lp.col_upper_ = np.asarray(program.hi, dtype=float)
+    inf = highspy.kHighsInf
+    lp.row_lower_ = np.where(np.isfinite(program.row_lo), program.row_lo, -inf)
+    lp.row_upper_ = np.where(np.isfinite(program.row_hi), program.row_hi, inf)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = a.indptr.astype(np.int32)
+    lp.a_matrix_.index_ = a.indices.astype(np.int32)
+    lp.a_matrix_.value_ = a.data.astype(float)
+    if program.integer is not None and np.any(program.integer):
+        lp.integrality_ = [
+            highspy.HighsVarType.kInteger if flag else highspy.HighsVarType.kContinuous
+            for flag in program.integer
+        ]
+    h = _instance()
+    h.resetOptions()
+    h.setOptionValue("output_flag", bool(verbose))
+    h.setOptionValue("time_limit", float(time_limit_s) if time_limit_s is not None else highspy.kHighsInf)
+    h.passModel(lp)
+    t1 = time.perf_counter()
+    h.run()
+    t2 = time.perf_counter()
+    model_status = h.getModelStatus()
+    status = _STATUS.get(model_status, Status.ERROR)
+    info = h.getInfo()
+    x = None
+    gap = float("nan")
+    if program.integer is not None and np.any(program.integer):
+        gap = float(info.mip_gap)
+    if info.primal_solution_status == 2:  # kSolutionStatusFeasible
+        x = np.array(h.getSolution().col_value)
+    if status in (Status.OPTIMAL, Status.TIME_LIMIT) and x is None:
+        status = Status.ERROR if status == Status.OPTIMAL else Status.TIME_LIMIT
+    return LinearResult(
+        status=status,
+        x=x,
+        objective=float(info.objective_function_value) if x is not None else float("nan"),
+        build_time_s=t1 - t0,
+        solve_time_s=t2 - t1,
+        mip_gap=gap,
+        message=h.modelStatusToString(model_status),
+    )

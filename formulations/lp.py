@@ -1,0 +1,166 @@
+"""``lp``: the paper's linear program for a fixed crossing order.
+
+Variables x = 1/v per segment; minimise the mean travel time (1/N) Σ ℓ_k x_k subject to
+1/v_max ≤ x ≤ 1/v_min and, per conflict, "the first vehicle leaves the zone (plus the
+clearance time) before the second enters". The order comes from the precedence-graph
+heuristic unless one is imposed.
+
+With ``lexicographic=True`` a second LP follows: keep the mean travel time within
+(1 + epsilon)·T* of the first stage's optimum T* and minimise the total variation
+Σ |x_k − x_{k+1}| of the inverse speeds along every path (auxiliary variables d_k ≥ ±(x_k −
+x_{k+1})), which spreads a wait over many segments instead of one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from traffic_opt.problem import Problem
+from traffic_opt.schedule import Schedule, Status
+
+from . import backends
+from .backends import LinearProgram
+from .base import Formulation
+from .model import bounds, objective_vector, order_constraints
+
+__all__ = ["LP", "order_lp"]
+
+
+def order_lp(problem: Problem, order_first: np.ndarray) -> LinearProgram:
+    """The stage-1 LP for a fixed order (shared with the polish step of ``qp``/``nlp``)."""
+    a, b = order_constraints(problem, order_first)
+    lo, hi = bounds(problem)
+    return LinearProgram(
+        c=objective_vector(problem),
+        a=a,
+        row_lo=np.full(b.size, -np.inf),
+        row_hi=b,
+        lo=lo,
+        hi=hi,
+    )
+
+
+def _variation_lp(problem: Problem, stage1: LinearProgram, bound: float) -> LinearProgram:
+    """Stage 2: min Σ d  s.t. stage-1 constraints, c x ≤ bound, d ≥ ±(x_k − x_{k+1})."""
+    n = problem.n_segments
+    same = np.flatnonzero(problem.segment_vehicle[1:] == problem.segment_vehicle[:-1])
+    m = same.size
+    diff = sp.csr_matrix(
+        (np.concatenate((np.ones(m), -np.ones(m))),
+         (np.concatenate((np.arange(m), np.arange(m))), np.concatenate((same, same + 1)))),
+        shape=(m, n),
+    )
+    eye = sp.identity(m, format="csr")
+    a = sp.vstack(
+        [
+            sp.hstack([stage1.a, sp.csr_matrix((stage1.n_constraints, m))]),
+            sp.hstack([sp.csr_matrix(stage1.c), sp.csr_matrix((1, m))]),
+            sp.hstack([diff, -eye]),  # x_k − x_{k+1} − d ≤ 0
+            sp.hstack([-diff, -eye]),  # x_{k+1} − x_k − d ≤ 0
+        ]
+    ).tocsr()
+    return LinearProgram(
+        c=np.concatenate((np.zeros(n), np.ones(m))),
+        a=a,
+        row_lo=np.full(a.shape[0], -np.inf),
+        row_hi=np.concatenate((stage1.row_hi, [bound], np.zeros(2 * m))),
+        lo=np.concatenate((stage1.lo, np.zeros(m))),
+        hi=np.concatenate((stage1.hi, np.full(m, np.inf))),
+    )
+
+
+class LP(Formulation):
+    """The linear program for a fixed crossing order (paper §II).
+
+    Parameters
+    ----------
+    backend
+        ``"direct"`` (default: the sparse matrices handed to HiGHS through highspy, for the
+        real-time loop), ``"highs"`` (cvxpy + HiGHS) or ``"clarabel"`` (cvxpy + Clarabel).
+    lexicographic
+        Add the stage-2 LP that minimises the total variation of the inverse speeds.
+    epsilon
+        Relative slack on the mean travel time allowed in stage 2.
+    time_limit_s, verbose
+        See :class:`~formulations.base.Formulation`.
+    """
+
+    name = "lp"
+
+    def __init__(
+        self,
+        *,
+        backend: str | None = None,
+        lexicographic: bool = False,
+        epsilon: float = 0.01,
+        time_limit_s: float | None = None,
+        verbose: bool = False,
+    ):
+        super().__init__(backend=backend, time_limit_s=time_limit_s, verbose=verbose)
+        self.lexicographic = lexicographic
+        self.epsilon = epsilon
+
+    def _solve(self, problem, *, warm_start=None, order=None) -> Schedule:
+        backend = self.backend or "direct"
+        order, t_heur = self._timed_heuristic(problem, order)
+        prog = order_lp(problem, order)
+        res = backends.solve(prog, backend, time_limit_s=self.time_limit_s, verbose=self.verbose)
+        common = dict(
+            formulation=self.name,
+            backend=backend,
+            heuristic_time_s=t_heur,
+            order_first=order,
+            n_variables=prog.n_variables,
+            n_constraints=prog.n_constraints,
+        )
+        if res.status != Status.OPTIMAL or res.x is None:
+            return Schedule(
+                problem,
+                res.status,
+                build_time_s=res.build_time_s,
+                solve_time_s=res.solve_time_s,
+                message=_explain(res.status, res.message),
+                **common,
+            )
+        x = np.clip(res.x, prog.lo, prog.hi)
+        build, solve = res.build_time_s, res.solve_time_s
+        extra = {}
+        if self.lexicographic:
+            t_star = float(prog.c @ x)
+            stage2 = _variation_lp(problem, prog, (1.0 + self.epsilon) * t_star)
+            res2 = backends.solve(
+                stage2, backend, time_limit_s=self.time_limit_s, verbose=self.verbose
+            )
+            build += res2.build_time_s
+            solve += res2.solve_time_s
+            extra = {"stage1_objective_s": t_star}
+            if res2.status == Status.OPTIMAL and res2.x is not None:
+                x = np.clip(res2.x[: problem.n_segments], prog.lo, prog.hi)
+                extra["total_variation_spm"] = float(res2.objective)
+                common["n_variables"] = stage2.n_variables
+                common["n_constraints"] = stage2.n_constraints
+            else:
+                extra["stage2_message"] = _explain(res2.status, res2.message)
+        return Schedule(
+            problem,
+            Status.OPTIMAL,
+            speed_mps=1.0 / x,
+            objective=float(prog.c @ x),
+            build_time_s=build,
+            solve_time_s=solve,
+            message=res.message,
+            extra=extra,
+            **common,
+        )
+
+
+def _explain(status: Status, solver_message: str) -> str:
+    if status == Status.INFEASIBLE:
+        return (
+            "no schedule keeps this crossing order within the speed bounds "
+            f"(the LP is infeasible; solver: {solver_message})"
+        )
+    if status == Status.TIME_LIMIT:
+        return f"the LP stopped at its time limit (solver: {solver_message})"
+    return f"the LP solver failed (solver: {solver_message})"

@@ -1,0 +1,215 @@
+"""The façade: ``solve`` (Step 1), ``smooth`` (Step 2) and ``plan`` (both, verified).
+
+Formulations and smoothers are found by name through their registries, imported lazily.
+Nothing returned here has failed verification: when a solver fails or runs out of time,
+``solve`` falls back to the best verified schedule it has (status ``fallback``).
+"""
+
+from __future__ import annotations
+
+import time
+
+from .errors import InfeasibleError, ProblemError, SolverError
+from .plan import Plan
+from .precedence import constructive_speeds, heuristic_order
+from .problem import Problem
+from .schedule import Schedule, Status
+from .verify import verify
+
+__all__ = ["plan", "smooth", "solve"]
+
+
+def _formulation(formulation, options: dict):
+    import formulations
+
+    if isinstance(formulation, str):
+        cls = formulations.get(formulation)
+        try:
+            return cls(**options)
+        except TypeError as exc:
+            raise ProblemError(f"bad option for formulation {formulation!r}: {exc}") from None
+    if isinstance(formulation, formulations.Formulation):
+        if options:
+            import copy
+
+            formulation = copy.copy(formulation).set_params(**options)
+        return formulation
+    raise ProblemError(
+        "formulation must be a registered name or a Formulation instance, got "
+        f"{type(formulation).__name__}"
+    )
+
+
+def solve(
+    problem: Problem,
+    formulation="lp",
+    *,
+    warm_start: Schedule | None = None,
+    order=None,
+    fallback: bool = True,
+    **options,
+) -> Schedule:
+    """Step 1: a verified piecewise-constant speed schedule.
+
+    Parameters
+    ----------
+    problem
+        The problem.
+    formulation
+        A registered name (``"lp"``, ``"qp"``, ``"nlp"``, ``"milp"``, see
+        ``formulations.available()``) or a :class:`formulations.Formulation` instance.
+    warm_start
+        A schedule to start from (nonlinear formulations).
+    order
+        Impose a crossing order (first vehicle index per conflict) on fixed-order models.
+    fallback
+        On a solver failure or time-out, return the best verified schedule available with
+        status ``fallback`` instead of raising.
+    **options
+        Parameters of the formulation, e.g. ``backend="highs"``, ``time_limit_s=0.5``.
+
+    Returns
+    -------
+    Schedule
+        Verified; ``schedule.status`` tells how it was obtained.
+
+    Raises
+    ------
+    ProblemError
+        Bad input or options.
+    InfeasibleError
+        No schedule exists under these rules (with a diagnosis).
+    SolverError
+        The solver failed and no verified schedule could be built (or ``fallback=False``).
+    """
+    if not isinstance(problem, Problem):
+        raise ProblemError(f"expected a Problem, got {type(problem).__name__}")
+    model = _formulation(formulation, options)
+    result = model.solve(problem, warm_start=warm_start, order=order)
+    if result.ok:
+        report = verify(problem, result)
+        if report.ok:
+            return result
+        reason = f"the {model.name} schedule failed verification: {report.summary(3)}"
+    else:
+        reason = result.message or f"status {result.status.value}"
+    if result.status == Status.INFEASIBLE and not fallback:
+        raise _infeasible(problem, result, reason)
+    if not fallback:
+        raise SolverError(reason)
+    return _fallback(problem, result, reason)
+
+
+def _infeasible(problem: Problem, result: Schedule, reason: str) -> InfeasibleError:
+    diag = result.extra.get("diagnosis")
+    if isinstance(diag, InfeasibleError):
+        return diag
+    return InfeasibleError(reason)
+
+
+def _fallback(problem: Problem, failed: Schedule, reason: str) -> Schedule:
+    """The best verified schedule when the formulation did not deliver one."""
+    candidates = []
+    incumbent = failed.extra.get("incumbent")
+    if isinstance(incumbent, Schedule) and incumbent.ok:
+        candidates.append(incumbent)
+    t0 = time.perf_counter()
+    diagnosis = None
+    try:
+        order = heuristic_order(problem)
+        speeds = constructive_speeds(problem, order)
+        candidates.append(
+            Schedule(
+                problem,
+                Status.FALLBACK,
+                speed_mps=speeds,
+                order_first=order,
+                formulation=failed.formulation,
+                backend="constructive",
+                heuristic_time_s=time.perf_counter() - t0,
+            )
+        )
+    except InfeasibleError as exc:
+        diagnosis = exc
+    good = [c for c in candidates if verify(problem, c).ok]
+    if not good:
+        if diagnosis is not None:
+            raise diagnosis
+        if failed.status == Status.INFEASIBLE:
+            raise _infeasible(problem, failed, reason)
+        raise SolverError(f"{reason}; and no verified fallback schedule could be built")
+    best = min(good, key=lambda s: s.mean_travel_time_s)
+    return best.with_(
+        status=Status.FALLBACK,
+        objective=best.mean_travel_time_s,
+        message=f"fallback ({best.backend or 'incumbent'}): {reason}",
+        build_time_s=failed.build_time_s,
+        solve_time_s=failed.solve_time_s,
+    )
+
+
+def smooth(schedule: Schedule, smoother="paper", **options) -> Plan:
+    """Step 2: replace the piecewise-constant speeds by smooth trajectories and verify.
+
+    Parameters
+    ----------
+    schedule
+        A schedule with speeds (``schedule.ok``).
+    smoother
+        ``"paper"`` (§IV-B chaining of FixFix/three-phase pieces), ``"spline"`` (jointly
+        optimal boundary states, a QP), ``"none"`` (piecewise-linear s(t)), or an instance.
+    **options
+        Parameters of the smoother.
+
+    Returns
+    -------
+    Plan
+        Verified. ``plan.status`` is ``"limits_exceeded"`` when a vehicle's plan exceeds its
+        acceleration or jerk limit (listed in ``plan.report``).
+
+    Raises
+    ------
+    SolverError
+        If the smoothed plan fails a safety check (it is never returned).
+    """
+    if not isinstance(schedule, Schedule) or not schedule.ok:
+        raise ProblemError("smooth() needs a schedule with speeds (schedule.ok)")
+    from . import smoothing
+
+    if isinstance(smoother, str):
+        name = smoother
+        model = smoothing.get(smoother)(**options)
+    else:
+        model = smoother
+        name = getattr(model, "name", type(model).__name__)
+    t0 = time.perf_counter()
+    trajectories = model.trajectories(schedule)
+    elapsed = time.perf_counter() - t0
+    draft = Plan(schedule, tuple(trajectories), smoother=name, smooth_time_s=elapsed)
+    report = verify(schedule.problem, draft)
+    if not report.ok:
+        raise SolverError(
+            f"the {name!r} smoother produced a plan that fails verification:\n"
+            + report.summary(10)
+        )
+    status = schedule.status.value if report.limits_ok else "limits_exceeded"
+    extra = dict(getattr(model, "last_info", None) or {})
+    return draft.with_(report=report, status=status, extra=extra)
+
+
+def plan(
+    problem: Problem,
+    formulation="lp",
+    smoother="paper",
+    *,
+    formulation_options: dict | None = None,
+    smoother_options: dict | None = None,
+    **solve_kwargs,
+) -> Plan:
+    """Both steps: ``solve`` then ``smooth``, verified.
+
+    ``formulation_options`` and ``smoother_options`` go to the two constructors;
+    ``solve_kwargs`` (``warm_start``, ``order``, ``fallback``) to :func:`solve`.
+    """
+    schedule = solve(problem, formulation, **solve_kwargs, **(formulation_options or {}))
+    return smooth(schedule, smoother, **(smoother_options or {}))

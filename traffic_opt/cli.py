@@ -1,0 +1,169 @@
+"""Command line: ``python -m traffic_opt {demo,solve,verify,scenario}``.
+
+Bad input prints one line naming the offending field and exits with code 2; a proven
+infeasibility exits with 3; a plan that fails verification exits with 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .errors import InfeasibleError, ProblemError, SolverError
+
+EXIT_INVALID_PLAN = 1
+EXIT_BAD_INPUT = 2
+EXIT_INFEASIBLE = 3
+EXIT_SOLVER = 4
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m traffic_opt",
+        description="Minimum-time / minimum-jerk traffic management for AGV fleets.",
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+
+    d = sub.add_parser("demo", help="plan a small crossing problem and print a summary")
+    d.add_argument("--agvs", type=int, default=6, help="number of vehicles (default 6)")
+    d.add_argument("--formulation", default="lp")
+    d.add_argument("--smoother", default="paper")
+    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("-o", "--output", help="also write the plan JSON here")
+
+    s = sub.add_parser("solve", help="plan a problem.json and write a plan.json")
+    s.add_argument("problem", help="traffic_opt.problem/1 JSON file")
+    s.add_argument("--formulation", default="lp", help="lp, qp, nlp, milp (default lp)")
+    s.add_argument("--smoother", default="paper", help="paper, spline, none (default paper)")
+    s.add_argument("--backend", help="solver backend of the formulation")
+    s.add_argument("--time-limit", type=float, help="solver time limit in seconds")
+    s.add_argument("-o", "--output", required=True, help="where to write the plan JSON")
+
+    v = sub.add_parser("verify", help="check a plan.json against its problem.json")
+    v.add_argument("problem")
+    v.add_argument("plan")
+
+    sc = sub.add_parser("scenario", help="build a warehouse scenario and write problem.json")
+    sc.add_argument("kind", help="jam or random")
+    sc.add_argument("--agvs", type=int, default=10)
+    sc.add_argument("--seed", type=int, default=0)
+    sc.add_argument("-o", "--output", required=True)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return _COMMANDS[args.command](args)
+    except ProblemError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except InfeasibleError as exc:
+        print(f"infeasible: {exc}", file=sys.stderr)
+        return EXIT_INFEASIBLE
+    except SolverError as exc:
+        print(f"solver error: {exc}", file=sys.stderr)
+        return EXIT_SOLVER
+
+
+def _cmd_solve(args) -> int:
+    from .api import plan
+    from .problem import load_problem
+
+    problem = load_problem(args.problem)
+    options = {}
+    if args.backend:
+        options["backend"] = args.backend
+    if args.time_limit is not None:
+        options["time_limit_s"] = args.time_limit
+    result = plan(problem, args.formulation, args.smoother, formulation_options=options)
+    result.to_json(args.output, indent=1)
+    print(f"{result.schedule.summary()}; smoothing ({result.smoother}) "
+          f"{1e3 * result.smooth_time_s:.2f} ms; status {result.status}")
+    for v in result.report.limit_violations:
+        print(f"  limit: {v.message}")
+    print(f"wrote {args.output}")
+    return 0
+
+
+def _cmd_verify(args) -> int:
+    from .plan import load_plan
+    from .problem import load_problem
+    from .verify import verify
+
+    problem = load_problem(args.problem)
+    plan = load_plan(args.plan, problem)
+    report = verify(problem, plan)
+    if report.ok:
+        note = "" if report.limits_ok else f" ({len(report.limit_violations)} limit exceedances)"
+        print(f"valid: {report.summary()}{note}")
+        for v in report.limit_violations:
+            print(f"  limit: {v.message}")
+        return 0
+    print(report.summary(max_lines=50))
+    return EXIT_INVALID_PLAN
+
+
+def _cmd_scenario(args) -> int:
+    from .geometry import make_scenario
+
+    scenario = make_scenario(args.kind, n_agvs=args.agvs, seed=args.seed)
+    problem = scenario.to_problem()
+    problem.to_json(args.output)
+    print(f"wrote {args.output}: {problem}")
+    return 0
+
+
+def _cmd_demo(args) -> int:
+    from .api import plan
+    from .synthetic import crossing_lanes
+
+    problem = crossing_lanes(args.agvs, n_segments=24, release_spread_s=4.0, seed=args.seed,
+                             a_max_mps2=1.0, j_max_mps3=2.0)
+    print(f"problem: {problem} (crossing one-way lanes, footprint radius "
+          f"{problem.geometry.footprint_radius_m} m)")
+    result = plan(problem, args.formulation, args.smoother)
+    s = result.schedule
+    print(f"step 1: {s.summary()}")
+    print(f"step 2: smoother {result.smoother!r}, {1e3 * result.smooth_time_s:.2f} ms")
+    print(f"verified: {result.report.summary()}")
+    if "min_distance_m" in result.report.figures:
+        print(f"  closest approach between footprints: "
+              f"{result.report.figures['min_distance_m']:.3f} m")
+    metrics = result.metrics()
+    print()
+    print(f"{'vehicle':8} {'release s':>9} {'arrival s':>9} {'travel s':>8} "
+          f"{'free-flow s':>11} {'peak |a|':>8} {'peak |j|':>8}")
+    free = problem.length_m / problem.v_max_mps
+    for i, v in enumerate(problem.vehicles):
+        t = s.vehicle_times(i)
+        ff = free[problem.offsets[i]:problem.offsets[i + 1]].sum()
+        row = metrics.iloc[i]
+        print(f"{v.id:8} {t[0]:9.2f} {t[-1]:9.2f} {t[-1] - t[0]:8.2f} {ff:11.2f} "
+              f"{row.peak_abs_a_mps2:8.3f} {row.peak_abs_j_mps3:8.3f}")
+    print()
+    ids = problem.vehicle_ids
+    order = ", ".join(
+        f"zone {c}: {ids[int(f)]} first" for c, f in enumerate(s.order_first[:8])
+    )
+    more = f" (+{problem.n_conflicts - 8} more)" if problem.n_conflicts > 8 else ""
+    print(f"crossing order: {order}{more}")
+    print(f"plan status: {result.status}")
+    for v in result.report.limit_violations:
+        print(f"  limit: {v.message}")
+    if args.output:
+        result.to_json(args.output, indent=1)
+        print(f"wrote {args.output}")
+    return 0
+
+
+_COMMANDS = {
+    "demo": _cmd_demo,
+    "solve": _cmd_solve,
+    "verify": _cmd_verify,
+    "scenario": _cmd_scenario,
+}
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,213 @@
+"""Crossing order: the precedence-graph heuristic (paper §II-A) and the constructive
+feasible schedule of Theorem 1's proof.
+
+The heuristic builds a DAG whose nodes are vehicles and whose edge i → j means "i crosses
+before j". Conflicts are visited in first-come order (earliest free-flow entry into the zone);
+an order the graph already implies (a path i ⇝ j) is kept, otherwise the vehicle that reaches
+the zone first at full speed goes first (ties: the shorter distance to the zone, then the lower
+vehicle index). A vehicle whose zone range starts at segment 0 is already inside the zone and
+always goes first. Reachability is kept as a boolean transitive-closure matrix so each query is
+O(1) and each new edge O(V²) vectorised.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InfeasibleError
+from .problem import Problem
+
+__all__ = ["constructive_speeds", "heuristic_order", "vehicle_order_graph"]
+
+
+def heuristic_order(problem: Problem) -> np.ndarray:
+    """The crossing order chosen by the precedence-graph heuristic.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(C,)`` index of the vehicle that crosses first in every conflict.
+
+    Raises
+    ------
+    InfeasibleError
+        If two vehicles both start inside the same zone, or the "already inside" rule forces
+        a precedence cycle (the message lists the cycle of vehicles and zones).
+    """
+    C = problem.n_conflicts
+    V = problem.n_vehicles
+    first = np.empty(C, dtype=int)
+    if C == 0:
+        return first
+    veh = problem.conflict_vehicles
+    seg = problem.conflict_segments
+    free = problem.free_flow_times()
+    tidx = problem.conflict_time_indices()
+    entry = free[tidx[:, :, 0]]  # (C, 2) free-flow entry time into the zone
+    dist = problem.length_m.cumsum()  # distance to the zone, for tie breaks
+    dist = np.concatenate(([0.0], dist))
+    seg_start = dist[problem.offsets[veh] + seg[:, :, 0]] - dist[problem.offsets[veh]]
+
+    inside = seg[:, :, 0] == 0
+    both = np.flatnonzero(inside.all(axis=1))
+    if both.size:
+        c = int(both[0])
+        a, b = (problem.vehicle_ids[i] for i in veh[c])
+        raise InfeasibleError(
+            f"vehicles {a!r} and {b!r} both start inside zone {c} (conflict {c}); "
+            "the initial state is not conflict free",
+            vehicles=(a, b),
+            conflicts=(c,),
+        )
+    reach = np.zeros((V, V), dtype=bool)
+    edge_conflict: dict[tuple[int, int], int] = {}
+    forced = np.flatnonzero(inside.any(axis=1))
+    rest = np.setdiff1d(np.arange(C), forced)
+    rest = rest[np.lexsort((rest, entry[rest].min(axis=1)))]
+    for c in np.concatenate((forced, rest)):
+        a, b = int(veh[c, 0]), int(veh[c, 1])
+        if inside[c, 0] or inside[c, 1]:
+            win = a if inside[c, 0] else b
+            lose = b if win == a else a
+            if reach[lose, win]:
+                raise _cycle_error(problem, edge_conflict, lose, win, c)
+        elif reach[a, b]:
+            win, lose = a, b
+        elif reach[b, a]:
+            win, lose = b, a
+        else:
+            key_a = (entry[c, 0], seg_start[c, 0], a)
+            key_b = (entry[c, 1], seg_start[c, 1], b)
+            win, lose = (a, b) if key_a <= key_b else (b, a)
+        first[c] = win
+        edge_conflict.setdefault((win, lose), int(c))
+        if not reach[win, lose]:
+            anc = reach[:, win].copy()
+            anc[win] = True
+            desc = reach[lose].copy()
+            desc[lose] = True
+            reach |= np.logical_and.outer(anc, desc)
+    return first
+
+
+def _cycle_error(problem, edge_conflict, src, dst, closing_conflict) -> InfeasibleError:
+    """The precedence cycle src ⇝ dst plus the forced edge dst → src, in words."""
+    import networkx as nx
+
+    g = nx.DiGraph()
+    for (u, w), c in edge_conflict.items():
+        g.add_edge(u, w, conflict=c)
+    path = nx.shortest_path(g, src, dst)
+    ids = problem.vehicle_ids
+    steps = []
+    zones = []
+    for u, w in zip(path[:-1], path[1:]):
+        c = g.edges[u, w]["conflict"]
+        zones.append(c)
+        steps.append(f"{ids[u]!r} before {ids[w]!r} (zone {c})")
+    steps.append(f"{ids[dst]!r} before {ids[src]!r} (zone {closing_conflict}, already inside)")
+    zones.append(int(closing_conflict))
+    return InfeasibleError(
+        "precedence cycle: " + " → ".join(steps),
+        vehicles=[ids[v] for v in path],
+        conflicts=zones,
+    )
+
+
+def vehicle_order_graph(problem: Problem, order_first: np.ndarray):
+    """The vehicle precedence graph of an order as a :class:`networkx.DiGraph`.
+
+    Edge ``(i, j)`` carries ``conflicts``, the list of zones where i crosses before j.
+    """
+    import networkx as nx
+
+    g = nx.DiGraph()
+    g.add_nodes_from(range(problem.n_vehicles))
+    for c, (a, b) in enumerate(problem.conflict_vehicles):
+        win = int(order_first[c])
+        lose = int(b if win == a else a)
+        if g.has_edge(win, lose):
+            g.edges[win, lose]["conflicts"].append(c)
+        else:
+            g.add_edge(win, lose, conflicts=[c])
+    return g
+
+
+def constructive_speeds(problem: Problem, order_first: np.ndarray) -> np.ndarray:
+    """The constructive feasible schedule of Theorem 1's proof, as flat speeds.
+
+    Vehicles are scheduled in a topological order of the precedence graph. Each drives at
+    v_max except where it must wait for a vehicle before it to leave a zone (plus the
+    clearance time); it waits by slowing down on the segments just before the zone entrance,
+    latest segments first, down to v_min.
+
+    Raises
+    ------
+    InfeasibleError
+        If the order has a cycle between vehicles, or a vehicle cannot slow down enough
+        (the message names the vehicle, the zone, the wait needed and the wait possible).
+    """
+    import networkx as nx
+
+    g = vehicle_order_graph(problem, order_first)
+    try:
+        topo = list(nx.topological_sort(g))
+    except nx.NetworkXUnfeasible:
+        cycle = nx.find_cycle(g)
+        ids = problem.vehicle_ids
+        text = " → ".join(
+            f"{ids[u]!r} before {ids[w]!r} (zone {g.edges[u, w]['conflicts'][0]})"
+            for u, w in cycle
+        )
+        raise InfeasibleError(
+            f"precedence cycle: {text}",
+            vehicles=[ids[u] for u, _ in cycle],
+            conflicts=[g.edges[u, w]["conflicts"][0] for u, w in cycle],
+        ) from None
+    L = problem.length_m
+    x = 1.0 / problem.v_max_mps.copy()
+    x_max = 1.0 / problem.v_min_mps
+    veh = problem.conflict_vehicles
+    seg = problem.conflict_segments
+    off = problem.offsets
+    rel = problem.release_time_s
+    ct = problem.clearance_time_s
+    second_side = np.where(veh[:, 0] == order_first, 1, 0) if len(veh) else np.zeros(0, int)
+    by_second: dict[int, list[int]] = {}
+    for c in range(problem.n_conflicts):
+        by_second.setdefault(int(veh[c, second_side[c]]), []).append(c)
+
+    def tau(i: int, k: int) -> float:
+        return rel[i] + float(L[off[i] : off[i] + k] @ x[off[i] : off[i] + k])
+
+    for i in topo:
+        waits = by_second.get(i, [])
+        # Zones in path order, so an earlier wait is already in place for later ones.
+        waits.sort(key=lambda c: seg[c, second_side[c], 0])
+        for c in waits:
+            q = second_side[c]
+            p = 1 - q
+            j = int(veh[c, p])
+            ready = tau(j, int(seg[c, p, 1]) + 1) + ct
+            f = int(seg[c, q, 0])
+            need = ready - tau(i, f)
+            if need <= 0:
+                continue
+            lo, hi = off[i], off[i] + f
+            slack = L[lo:hi] * (x_max[lo:hi] - x[lo:hi])
+            if slack.sum() < need * (1 - 1e-12):
+                ids = problem.vehicle_ids
+                raise InfeasibleError(
+                    f"vehicle {ids[i]!r} cannot slow down enough for zone {c} "
+                    f"(after {ids[j]!r}): it must wait {need:.3f} s before segment {f}, "
+                    f"but driving at v_min on the segments before it gives at most "
+                    f"{slack.sum():.3f} s of waiting",
+                    vehicles=(ids[i], ids[j]),
+                    conflicts=(c,),
+                )
+            # Take the wait from the latest segments first (queue at the entrance).
+            rev = slack[::-1]
+            taken = np.minimum(rev, np.maximum(need - (np.cumsum(rev) - rev), 0.0))[::-1]
+            x[lo:hi] += taken / L[lo:hi]
+            x[lo:hi] = np.minimum(x[lo:hi], x_max[lo:hi])
+    return 1.0 / x
