@@ -1,13 +1,13 @@
 """traffic_opt: minimum-time / minimum-jerk coordination of AGV fleets on fixed lanes."""
 
+from .api import plan, smooth, solve
 from .errors import InfeasibleError, ProblemError, SolverError, TrafficOptError
+from .plan import Plan, load_plan
 from .problem import Conflict, Geometry, PathGeometry, Problem, Vehicle, load_problem
 from .schedule import Schedule, Status
+from .verify import Report, Violation, verify
 
 __version__ = "0.1.0"
-from .api import plan, smooth, solve
-from .plan import Plan, load_plan
-from .verify import Report, Violation, verify
 
 __all__ = [
     "Conflict",
@@ -23,6 +23,7 @@ __all__ = [
     "Status",
     "TrafficOptError",
     "Vehicle",
+    "Violation",
     "load_plan",
     "load_problem",
     "plan",

@@ -23,7 +23,10 @@ def _formulation(formulation, options: dict):
     import formulations
 
     if isinstance(formulation, str):
-        cls = formulations.get(formulation)
+        try:
+            cls = formulations.get(formulation)
+        except KeyError as exc:
+            raise ProblemError(exc.args[0], "formulation") from None
         try:
             return cls(**options)
         except TypeError as exc:

@@ -214,5 +214,5 @@ class Plan:
 
 
 def load_plan(path: str | os.PathLike, problem: Problem) -> Plan:
-    """Load a ``traffic_opt.plan/1`` file for ``problem`` (verify it with ``traffic_opt.verify``)."""
+    """Load a ``traffic_opt.plan/1`` file for ``problem`` (check it with ``traffic_opt.verify``)."""
     return Plan.from_json(Path(path), problem)

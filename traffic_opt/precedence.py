@@ -12,6 +12,8 @@ O(1) and each new edge O(V²) vectorised.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from .errors import InfeasibleError
@@ -101,7 +103,7 @@ def _cycle_error(problem, edge_conflict, src, dst, closing_conflict) -> Infeasib
     ids = problem.vehicle_ids
     steps = []
     zones = []
-    for u, w in zip(path[:-1], path[1:]):
+    for u, w in itertools.pairwise(path):
         c = g.edges[u, w]["conflict"]
         zones.append(c)
         steps.append(f"{ids[u]!r} before {ids[w]!r} (zone {c})")

@@ -420,7 +420,8 @@ class Problem:
     @cached_property
     def _time_grid(self) -> tuple[np.ndarray, np.ndarray]:
         rows = np.repeat(np.arange(self.n_vehicles), self.n_times)
-        cols = np.arange(int(self.time_offsets[-1])) - np.repeat(self.time_offsets[:-1], self.n_times)
+        starts = np.repeat(self.time_offsets[:-1], self.n_times)
+        cols = np.arange(int(self.time_offsets[-1])) - starts
         return rows, cols
 
     @cached_property
@@ -505,7 +506,9 @@ def _read_json(source) -> dict:
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise ProblemError(f"invalid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}") from None
+        raise ProblemError(
+            f"invalid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}"
+        ) from None
     if not isinstance(doc, dict):
         raise ProblemError(f"the document must be a JSON object, got {type(doc).__name__}")
     return doc

@@ -6,7 +6,7 @@ A failed solve is a :class:`Schedule` whose :class:`Status` says why, never ``No
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from enum import Enum
+from enum import StrEnum
 from functools import cached_property
 
 import numpy as np
@@ -16,7 +16,7 @@ from .problem import Problem
 __all__ = ["Schedule", "Status"]
 
 
-class Status(str, Enum):
+class Status(StrEnum):
     """Outcome of a Step-1 solve.
 
     The members separate what a solver *proved* from what it only *found*:

@@ -1,0 +1,1 @@
+"""Benchmark harnesses: ``python -m benchmarks.<name>``. They print honest medians."""
