@@ -22,14 +22,27 @@ from traffic_opt.schedule import Schedule, Status
 from . import backends
 from .backends import LinearProgram
 from .base import Formulation
-from .model import bounds, objective_vector, order_constraints
+from .model import bounds, kinematic_constraints, objective_vector, order_constraints
 
 __all__ = ["LP", "order_lp"]
 
 
-def order_lp(problem: Problem, order_first: np.ndarray) -> LinearProgram:
-    """The stage-1 LP for a fixed order (shared with the polish step of ``qp``/``nlp``)."""
+def order_lp(
+    problem: Problem,
+    order_first: np.ndarray,
+    *,
+    kinematic: bool = False,
+    a_max_mps2: float | None = None,
+) -> LinearProgram:
+    """The stage-1 LP for a fixed order (shared with the polish step of ``qp``/``nlp``).
+
+    With ``kinematic`` the rows of :func:`formulations.model.kinematic_constraints` are
+    added (vehicles without their own ``a_max`` use ``a_max_mps2``).
+    """
     a, b = order_constraints(problem, order_first)
+    if kinematic:
+        ak, bk = kinematic_constraints(problem, a_max_mps2)
+        a, b = sp.vstack([a, ak]).tocsr(), np.concatenate((b, bk))
     lo, hi = bounds(problem)
     return LinearProgram(
         c=objective_vector(problem),
@@ -82,6 +95,12 @@ class LP(Formulation):
         Add the stage-2 LP that minimises the total variation of the inverse speeds.
     epsilon
         Relative slack on the mean travel time allowed in stage 2.
+    kinematic
+        Add linear drivability rows: consecutive speeds within a ratio derived from a_max,
+        and acceleration from the start state / braking to rest at the path ends (see
+        :func:`formulations.model.kinematic_constraints`).
+    a_max_mps2
+        Acceleration limit for vehicles that carry none (only with ``kinematic``).
     time_limit_s, verbose
         See :class:`~formulations.base.Formulation`.
     """
@@ -94,17 +113,21 @@ class LP(Formulation):
         backend: str | None = None,
         lexicographic: bool = False,
         epsilon: float = 0.01,
+        kinematic: bool = False,
+        a_max_mps2: float | None = None,
         time_limit_s: float | None = None,
         verbose: bool = False,
     ):
         super().__init__(backend=backend, time_limit_s=time_limit_s, verbose=verbose)
         self.lexicographic = lexicographic
         self.epsilon = epsilon
+        self.kinematic = kinematic
+        self.a_max_mps2 = a_max_mps2
 
     def _solve(self, problem, *, warm_start=None, order=None) -> Schedule:
         backend = self.backend or "direct"
         order, t_heur = self._timed_heuristic(problem, order)
-        prog = order_lp(problem, order)
+        prog = order_lp(problem, order, kinematic=self.kinematic, a_max_mps2=self.a_max_mps2)
         res = backends.solve(prog, backend, time_limit_s=self.time_limit_s, verbose=self.verbose)
         common = dict(
             formulation=self.name,
@@ -115,12 +138,20 @@ class LP(Formulation):
             n_constraints=prog.n_constraints,
         )
         if res.status != Status.OPTIMAL or res.x is None:
+            extra = {}
+            if res.status == Status.INFEASIBLE and problem.n_conflicts:
+                from .diagnosis import conflict_iis, infeasibility_error
+
+                iis = conflict_iis(problem, order)
+                if iis:
+                    extra["diagnosis"] = infeasibility_error(problem, order, iis)
             return Schedule(
                 problem,
                 res.status,
                 build_time_s=res.build_time_s,
                 solve_time_s=res.solve_time_s,
                 message=_explain(res.status, res.message),
+                extra=extra,
                 **common,
             )
         x = np.clip(res.x, prog.lo, prog.hi)

@@ -104,3 +104,88 @@ def objective_vector(problem: Problem) -> np.ndarray:
 
 def mean_travel_time(problem: Problem, x: np.ndarray) -> float:
     return float(objective_vector(problem) @ x)
+
+
+# Min-jerk profiles need more peak acceleration than bang-bang ones for the same manoeuvre:
+# rest to rest over a distance D in time T, min-jerk peaks at 10/sqrt(3)·D/T² ≈ 5.77 D/T²,
+# constant-acceleration halves at 4 D/T². Planning with this share of a_max leaves that room.
+MIN_JERK_ACCEL_SHARE = 4.0 / (10.0 / np.sqrt(3.0))
+
+
+def speed_ratio(a_max_mps2: float, v_max_mps: np.ndarray, length_m: np.ndarray) -> np.ndarray:
+    """Largest admissible ratio ρ between the speeds of two consecutive segments.
+
+    Changing speed from v to v/ρ (or back) over a distance ℓ needs an acceleration of at
+    least |v² − v²/ρ²| / (2ℓ) ≤ v_max² (1 − 1/ρ²) / (2ℓ). Keeping that below a = share·a_max
+    gives ρ = 1 / sqrt(1 − 2 a ℓ / v_max²), and no limit (∞) when 2 a ℓ ≥ v_max², i.e. when a
+    full stop fits within ℓ. ℓ is the shorter of the two segments (the change is spread over
+    about one segment length around their common boundary).
+    """
+    a = MIN_JERK_ACCEL_SHARE * a_max_mps2
+    q = 1.0 - 2.0 * a * length_m / v_max_mps**2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(q > 0, 1.0 / np.sqrt(q), np.inf)
+
+
+def _min_travel_time(distance_m: np.ndarray, v0_mps: float, a_mps2: float) -> np.ndarray:
+    """Shortest time to cover ``distance_m`` from speed v0 with acceleration at most a."""
+    return (np.sqrt(v0_mps**2 + 2.0 * a_mps2 * distance_m) - v0_mps) / a_mps2
+
+
+def kinematic_constraints(
+    problem: Problem, a_max_default_mps2: float | None = None
+) -> tuple[sp.csr_matrix, np.ndarray]:
+    """Linear sufficient-for-drivability rows ``A x ≤ b`` (issue 6), per vehicle with a_max.
+
+    * Consecutive inverse speeds within the ratio ρ of :func:`speed_ratio`:
+      x_k − ρ x_{k+1} ≤ 0 and x_{k+1} − ρ x_k ≤ 0.
+    * Accelerating from (v0) at the path start: the time to reach the end of segment k is at
+      least the time to cover that distance with acceleration ``share·a_max``.
+    * Braking to rest at the path end: likewise for the distance from the entry of segment k
+      to the goal.
+
+    Vehicles without ``a_max_mps2`` use ``a_max_default_mps2``; if that is ``None`` too they
+    get no rows.
+    """
+    rows, cols, vals, rhs = [], [], [], []
+    r = 0
+    for i, v in enumerate(problem.vehicles):
+        a_max = v.a_max_mps2 if v.a_max_mps2 is not None else a_max_default_mps2
+        if a_max is None:
+            continue
+        off = int(problem.offsets[i])
+        n = v.n_segments
+        rho = speed_ratio(a_max, np.maximum(v.v_max_mps[:-1], v.v_max_mps[1:]),
+                          np.minimum(v.length_m[:-1], v.length_m[1:]))
+        k = np.flatnonzero(np.isfinite(rho))
+        m = 2 * k.size
+        p = np.concatenate((k, k + 1)) + off  # x_p − ρ x_q ≤ 0, both directions
+        q = np.concatenate((k + 1, k)) + off
+        rr = r + np.arange(m)
+        rows += np.concatenate((rr, rr)).tolist()
+        cols += np.concatenate((p, q)).tolist()
+        vals += np.concatenate((np.ones(m), -np.tile(rho[k], 2))).tolist()
+        rhs += [0.0] * m
+        r += m
+        a = MIN_JERK_ACCEL_SHARE * a_max
+        s = v.segment_start_m
+        # Start: Σ_{j≤k} ℓ_j x_j ≥ t_min(S_{k+1}); only rows that bind beyond v_max.
+        t_start = _min_travel_time(s[1:], v.v0_mps, a)
+        free_start = np.cumsum(v.length_m / v.v_max_mps)
+        for k in np.flatnonzero(t_start > free_start + 1e-12):
+            rows += [r] * (k + 1)
+            cols += list(range(off, off + k + 1))
+            vals += list(-v.length_m[: k + 1])
+            rhs.append(-float(t_start[k]))
+            r += 1
+        # End: Σ_{j≥k} ℓ_j x_j ≥ t_min(S_n − S_k) from rest (time reversal of a stop).
+        t_end = _min_travel_time(s[-1] - s[:-1], 0.0, a)
+        free_end = np.cumsum((v.length_m / v.v_max_mps)[::-1])[::-1]
+        for k in np.flatnonzero(t_end > free_end + 1e-12):
+            rows += [r] * (n - k)
+            cols += list(range(off + k, off + n))
+            vals += list(-v.length_m[k:])
+            rhs.append(-float(t_end[k]))
+            r += 1
+    a_mat = sp.csr_matrix((vals, (rows, cols)), shape=(r, problem.n_segments))
+    return a_mat, np.array(rhs, dtype=float)

@@ -136,6 +136,13 @@ def _fallback(problem: Problem, failed: Schedule, reason: str) -> Schedule:
         diagnosis = exc
     good = [c for c in candidates if verify(problem, c).ok]
     if not good:
+        iis = failed.extra.get("diagnosis")
+        if diagnosis is not None and isinstance(iis, InfeasibleError) and iis is not diagnosis:
+            raise InfeasibleError(
+                f"{diagnosis}. {iis}",
+                vehicles=list(dict.fromkeys(diagnosis.vehicles + iis.vehicles)),
+                conflicts=list(dict.fromkeys(diagnosis.conflicts + iis.conflicts)),
+            )
         if diagnosis is not None:
             raise diagnosis
         if failed.status == Status.INFEASIBLE:

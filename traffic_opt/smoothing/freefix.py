@@ -27,7 +27,14 @@ import numpy as np
 from . import _freefix_generated as gen
 from . import fixfix
 
-__all__ = ["FreeFixResult", "polynomial_roots", "quartic", "solve"]
+__all__ = [
+    "FreeFixResult",
+    "polynomial_roots",
+    "quartic",
+    "rest_end_duration",
+    "rest_start_duration",
+    "solve",
+]
 
 
 @dataclass(frozen=True)
@@ -114,13 +121,30 @@ def _first_positive_quadratic_root(q2, q1, q0) -> np.ndarray:
     return np.where(np.isfinite(best), best, np.nan)
 
 
-def solve(L, v0, a0, vT, aT) -> FreeFixResult:
+def rest_start_duration(L, vT, aT) -> np.ndarray:
+    """FreeFix duration from rest (``v0 = a0 = 0``) to ``(vT, aT)``: first positive root of ``q``.
+
+    ``2.5 L / vT`` when ``aT = 0``; ``nan`` where ``q`` has no positive root.
+    """
+    return _first_positive_quadratic_root(*gen.rest_start_quadratic(L, 0.0, 0.0, vT, aT))
+
+
+def rest_end_duration(L, v0, a0) -> np.ndarray:
+    """FreeFix duration from ``(v0, a0)`` to rest (``vT = aT = 0``): first positive root of ``q``."""
+    return _first_positive_quadratic_root(*gen.rest_end_quadratic(L, v0, a0, 0.0, 0.0))
+
+
+def solve(L, v0, a0, vT, aT, *, back_substitution: bool = True) -> FreeFixResult:
     """Minimum-jerk manoeuvres of free duration over length ``L`` from ``(v0, a0)`` to ``(vT, aT)``.
 
     Parameters
     ----------
     L, v0, a0, vT, aT
         Broadcastable arrays, one entry per manoeuvre (``L > 0``).
+    back_substitution
+        Take the multipliers from the generated triangular back-substitution (default). With
+        ``False`` they come from the FixFix closed form at the chosen ``T``, the same values
+        at a root, and about 20× cheaper (the smoothers only need ``T`` and the quintic).
 
     Returns
     -------
@@ -138,16 +162,19 @@ def solve(L, v0, a0, vT, aT) -> FreeFixResult:
     rs = rest_start & ~both
     re = rest_end & ~rest_start
     if rs.any():
-        T[rs] = _first_positive_quadratic_root(*gen.rest_start_quadratic(L[rs], 0, 0, vT[rs], aT[rs]))
+        T[rs] = rest_start_duration(L[rs], vT[rs], aT[rs])
     if re.any():
-        T[re] = _first_positive_quadratic_root(*gen.rest_end_quadratic(L[re], v0[re], a0[re], 0, 0))
+        T[re] = rest_end_duration(L[re], v0[re], a0[re])
     gen_rows = ~(rest_start | rest_end)
     if gen_rows.any():
         T[gen_rows] = _first_minimum(quartic(L[gen_rows], v0[gen_rows], a0[gen_rows], vT[gen_rows], aT[gen_rows]))
     ok = np.isfinite(T) & (T > 0)
     Tsafe = np.where(ok, T, 1.0)
     coeffs = fixfix.coefficients(L, Tsafe, v0, a0, vT, aT)
-    lam = gen.back_substitution(Tsafe, L, v0, a0, vT, aT)
+    if back_substitution:
+        lam = gen.back_substitution(Tsafe, L, v0, a0, vT, aT)
+    else:
+        lam = fixfix.lambdas(L, Tsafe, v0, a0, vT, aT)
     lam = [np.where(ok, np.broadcast_to(np.asarray(x, dtype=float), n), np.nan) for x in lam]
     coeffs[~ok] = np.nan
     return FreeFixResult(T, *lam, coeffs, ok, rest_start | rest_end)

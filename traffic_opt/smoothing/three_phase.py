@@ -91,9 +91,11 @@ def _first_stop(c: np.ndarray, T: np.ndarray, v0: np.ndarray, a0: np.ndarray) ->
     u = np.where(u > 1e-12, u, np.nan)
     # a vehicle at rest that is pushed backwards at once stops at t = 0
     at_rest = (v0 <= 0) & (a0 <= 0)
-    first = np.where(np.isnan(u).all(axis=1), np.nan, np.nanmin(np.where(np.isnan(u), np.inf, u), axis=1))
-    # fall back to the time of the minimum speed when only a tangency was seen
-    return np.where(at_rest, 0.0, np.where(np.isfinite(first), first, _argmin_speed(c, T)) * T)
+    first = np.where(np.isnan(u), np.inf, u).min(axis=1)
+    missing = ~np.isfinite(first) & ~at_rest
+    if missing.any():  # only a tangency was seen: take the time of the minimum speed
+        first[missing] = _argmin_speed(c[missing], T[missing])
+    return np.where(at_rest, 0.0, first * T)
 
 
 def _argmin_speed(c: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -133,7 +135,7 @@ def three_phase(L, T, v0, a0, vT, aT) -> ThreePhaseResult:
     has_a = L_a > 0
 
     # ---- phase a): FixFix to rest over L_a, in t* (or the FreeFix-to-rest time if shorter)
-    stop = freefix.solve(np.where(has_a, L_a, 1.0), v0, a0, 0.0, 0.0).T_s
+    stop = freefix.rest_end_duration(np.where(has_a, L_a, 1.0), v0, a0)
     t_a = np.where(end_rest | overshoot, np.fmin(T, stop), t_star)
     t_a = np.where(has_a, t_a, 0.0)
     t_a = np.where(has_a & ~(t_a > 0), np.fmin(T, stop), t_a)
@@ -147,7 +149,7 @@ def three_phase(L, T, v0, a0, vT, aT) -> ThreePhaseResult:
     # ---- phase c): FreeFix from rest over L_c, or FixFix joining a) when it does not fit
     L_c = np.where(end_rest, 0.0, L - L_a)
     has_c = L_c > 0
-    t_free = freefix.solve(np.where(has_c, L_c, 1.0), 0.0, 0.0, vT, aT).T_s
+    t_free = freefix.rest_start_duration(np.where(has_c, L_c, 1.0), vT, aT)
     room = T - t_a
     joined = has_c & ~(t_free <= room)
     t_c = np.where(has_c, np.where(joined, room, t_free), 0.0)
@@ -160,9 +162,11 @@ def three_phase(L, T, v0, a0, vT, aT) -> ThreePhaseResult:
     coeffs[:, 0] = c_a
     coeffs[:, 1, 0] = L_a
     coeffs[:, 2] = c_c
-    present = durations > 0
-    lo, _ = piece_range(coeffs.reshape(-1, 6), np.where(present, durations, 1.0).ravel(), 1)
-    lo = np.where(present.ravel(), lo, np.inf).reshape(n, 3).min(axis=1)
+    # the hold phase has v ≡ 0; a) was checked above unless it was cut
+    lo_a, _ = piece_range(c_a, np.where(t_a > 0, t_a, 1.0), 1) if cut.any() else (lo_a, None)
+    lo_c, _ = piece_range(c_c, np.where(t_c > 0, t_c, 1.0), 1)
+    lo = np.minimum(np.where(t_a > 0, lo_a, np.inf), np.where(t_c > 0, lo_c, np.inf))
+    lo = np.where(t_b > 0, np.minimum(lo, 0.0), lo)
     ok = (lo >= -V_TOL_MPS) & (np.abs(durations.sum(axis=1) - T) <= 1e-12 * T)
     # the hold phase absorbs the rounding of t_a + t_c so that the pieces end exactly at T
     return ThreePhaseResult(durations, coeffs, t_a, joined, lo, ok)

@@ -93,16 +93,21 @@ def real_roots_unit(q: np.ndarray, imag_tol: float = 1e-6) -> np.ndarray:
     # effective degree: drop leading coefficients that cannot move a root in [0, 1] by more
     # than rounding (the polynomial is evaluated on u ∈ [0, 1], so |q_m u^m| ≤ |q_m|)
     big = np.abs(qn) > 1e-13
-    deg = np.where(big.any(axis=1), d - np.argmax(big[:, ::-1], axis=1), 0)
-    for e in range(1, d + 1):
-        rows = np.flatnonzero(deg == e)
-        if rows.size == 0:
-            continue
+    if big[:, -1].all():  # the common case: every row has full degree
+        groups = [(d, slice(None))]
+    else:
+        deg = np.where(big.any(axis=1), d - np.argmax(big[:, ::-1], axis=1), 0)
+        groups = [(e, np.flatnonzero(deg == e)) for e in range(1, d + 1)]
+    for e, rows in groups:
         a = qn[rows, : e + 1]
+        if a.shape[0] == 0:
+            continue
         if e == 1:
             r = (-a[:, 0] / a[:, 1])[:, None].astype(complex)
+        elif e == 3:
+            r = _cubic_roots(a)
         else:
-            comp = np.zeros((rows.size, e, e))
+            comp = np.zeros((a.shape[0], e, e))
             comp[:, 0, :] = -a[:, e - 1 :: -1] / a[:, e : e + 1]
             comp[:, np.arange(1, e), np.arange(e - 1)] = 1.0
             r = np.linalg.eigvals(comp)
@@ -112,13 +117,45 @@ def real_roots_unit(q: np.ndarray, imag_tol: float = 1e-6) -> np.ndarray:
     return out
 
 
+def _cubic_roots(a: np.ndarray) -> np.ndarray:
+    """Real roots of cubics (ascending ``(m, 4)``, leading coefficient nonzero), ``nan`` padded.
+
+    Closed form (trigonometric for three real roots, Cardano for one), polished by two Newton
+    steps; several times faster than batched eigenvalues for the many small cubics of the
+    speed checks. A double root may come out as one root: it is not a sign change of the
+    derivative, hence never an extremum, so a missing copy is harmless for :func:`piece_range`.
+    """
+    b, c, d = a[:, 2] / a[:, 3], a[:, 1] / a[:, 3], a[:, 0] / a[:, 3]
+    p = c - b * b / 3
+    q = (2 * b * b * b - 9 * b * c) / 27 + d
+    disc = (q / 2) ** 2 + (p / 3) ** 3
+    three = disc < 0
+    out = np.full((a.shape[0], 3), np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        m = 2 * np.sqrt(np.where(three, -p / 3, 0.0))
+        arg = np.clip(np.where(three, 3 * q / (p * m + (m == 0)), 0.0), -1.0, 1.0)
+        theta = np.arccos(arg) / 3
+        for k in range(3):
+            out[:, k] = np.where(three, m * np.cos(theta - 2 * np.pi * k / 3), np.nan)
+        sq = np.sqrt(np.where(three, 0.0, disc))
+        one = np.cbrt(-q / 2 + sq) + np.cbrt(-q / 2 - sq)
+    out[:, 0] = np.where(three, out[:, 0], one)
+    x = out - (b / 3)[:, None]
+    for _ in range(2):
+        f = ((x + b[:, None]) * x + c[:, None]) * x + d[:, None]
+        fp = (3 * x + 2 * b[:, None]) * x + c[:, None]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            x = np.where(np.abs(fp) > 0, x - f / fp, x)
+    return x.astype(complex)
+
+
 def _scaled(coeffs: np.ndarray, h: np.ndarray, derivative: int) -> np.ndarray:
     """Coefficients of ``d^k s/dt^k (h u)`` in ``u`` (ascending), for ``u ∈ [0, 1]``."""
     c = poly_derivative(coeffs, derivative)
     return c * np.asarray(h, dtype=float)[:, None] ** np.arange(c.shape[1])
 
 
-def piece_range(coeffs: np.ndarray, h: np.ndarray, derivative: int = 0):
+def piece_range(coeffs: np.ndarray, h: np.ndarray, derivative: int = 0, *, return_times=False):
     """Exact minimum and maximum of ``d^k s/dt^k`` over every piece ``[0, h]``.
 
     Candidates are the piece ends and the real roots of the next derivative inside it.
@@ -132,10 +169,13 @@ def piece_range(coeffs: np.ndarray, h: np.ndarray, derivative: int = 0):
     derivative
         0 (position) … 5.
 
+    return_times
+        Also return the local times of the minimum and of the maximum.
+
     Returns
     -------
-    (ndarray, ndarray)
-        Per-piece minimum and maximum, each of shape ``(n,)``.
+    (ndarray, ndarray) or (ndarray, ndarray, ndarray, ndarray)
+        Per-piece minimum and maximum, each of shape ``(n,)`` (then their times).
     """
     coeffs = np.atleast_2d(np.asarray(coeffs, dtype=float))
     if not 0 <= derivative <= _DEG:
@@ -147,8 +187,14 @@ def piece_range(coeffs: np.ndarray, h: np.ndarray, derivative: int = 0):
     else:
         u = np.empty((coeffs.shape[0], 0))
     u = np.concatenate([np.zeros((u.shape[0], 1)), np.ones((u.shape[0], 1)), u], axis=1)
-    vals = poly_eval(f[:, None, :], np.nan_to_num(u, nan=0.0))
-    return vals.min(axis=1), vals.max(axis=1)
+    u = np.nan_to_num(u, nan=0.0)
+    vals = poly_eval(f[:, None, :], u)
+    if not return_times:
+        return vals.min(axis=1), vals.max(axis=1)
+    rows = np.arange(u.shape[0])
+    i_lo, i_hi = vals.argmin(axis=1), vals.argmax(axis=1)
+    h = np.broadcast_to(np.asarray(h, dtype=float), rows.shape)
+    return vals[rows, i_lo], vals[rows, i_hi], u[rows, i_lo] * h, u[rows, i_hi] * h
 
 
 # --------------------------------------------------------------------------------------------
@@ -191,6 +237,18 @@ class Trajectory:
         coeffs.setflags(write=False)
         object.__setattr__(self, "knots_s", knots)
         object.__setattr__(self, "coeffs", coeffs)
+
+    @classmethod
+    def _trusted(cls, knots_s: np.ndarray, coeffs: np.ndarray) -> Trajectory:
+        """Build without validation, for smoothers whose output is valid by construction."""
+        self = object.__new__(cls)
+        knots_s = np.array(knots_s, dtype=float)
+        coeffs = np.array(coeffs, dtype=float)
+        knots_s.setflags(write=False)
+        coeffs.setflags(write=False)
+        object.__setattr__(self, "knots_s", knots_s)
+        object.__setattr__(self, "coeffs", coeffs)
+        return self
 
     # ---- basic -----------------------------------------------------------------------------
 

@@ -1,0 +1,405 @@
+"""CasADi pieces shared by ``qp`` and ``nlp``: symbolic times, IPOPT set-up, order read-out.
+
+Every zone time is affine in x = 1/v (see :mod:`formulations.model`), so the symbolic model is
+a handful of sparse matrix-vector products: the scipy matrices of
+:func:`~formulations.model.conflict_times` become sparse ``casadi.DM`` and multiply one
+``SX`` vector. Nothing loops over segments or conflicts in Python, and the model is built
+once per problem.
+
+For conflict c between vehicles a (first named) and b, with entry/exit times e, o:
+
+    gap_a = e_b − o_a − clearance      (≥ 0 ⟺ a crosses first, clear of b)
+    gap_b = e_a − o_b − clearance      (≥ 0 ⟺ b crosses first)
+    disj  = (t̄_a − t̄_b)² − (Δt_a + Δt_b + clearance + margin)²   (≥ 0: one of them first)
+
+(the margin is :data:`~formulations.model.SAFETY_MARGIN_S`).
+
+with t̄ = (e + o)/2 and Δt = (o − e)/2. Since (t̄_a − t̄_b) ∓ (Δt_a + Δt_b + clearance) are
+−gap_a and gap_b (up to the margin), ``disj = −gap_a · gap_b`` ≥ 0 says exactly that the two
+occupancy intervals are at least ``clearance`` apart, in one order or the other.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from traffic_opt.problem import Problem
+from traffic_opt.schedule import Status
+
+from .model import SAFETY_MARGIN_S, bounds, conflict_times, objective_vector
+
+__all__ = [
+    "IPOPT_STATUS",
+    "CasadiModel",
+    "IpoptRun",
+    "best_candidate",
+    "build_model",
+    "failure",
+    "forced_side",
+    "gaps",
+    "order_from_x",
+    "run_ipopt",
+    "to_dm",
+]
+
+# IPOPT's return_status strings → our typed statuses. Anything not listed is an ERROR.
+IPOPT_STATUS: dict[str, Status] = {
+    "Solve_Succeeded": Status.LOCALLY_OPTIMAL,
+    "Solved_To_Acceptable_Level": Status.LOCALLY_OPTIMAL,
+    "Feasible_Point_Found": Status.LOCALLY_OPTIMAL,
+    "Infeasible_Problem_Detected": Status.LOCALLY_INFEASIBLE,
+    "Maximum_CpuTime_Exceeded": Status.TIME_LIMIT,
+    "Maximum_WallTime_Exceeded": Status.TIME_LIMIT,
+    "Maximum_Iterations_Exceeded": Status.TIME_LIMIT,
+}
+
+
+def to_dm(a: sp.spmatrix) -> ca.DM:
+    """A scipy sparse matrix as a sparse ``casadi.DM`` (same structure, CSC)."""
+    a = sp.csc_matrix(a)
+    a.sum_duplicates()
+    a.sort_indices()
+    sparsity = ca.Sparsity(
+        int(a.shape[0]), int(a.shape[1]), a.indptr.astype(np.int64).tolist(),
+        a.indices.astype(np.int64).tolist(),
+    )
+    return ca.DM(sparsity, a.data.astype(float))
+
+
+@dataclass(frozen=True)
+class Gaps:
+    """``gap_a = ga @ x + ka``, ``gap_b = gb @ x + kb`` as scipy matrices (for numeric read-out)."""
+
+    ga: sp.csr_matrix
+    ka: np.ndarray
+    gb: sp.csr_matrix
+    kb: np.ndarray
+
+
+def gaps(problem: Problem) -> Gaps:
+    """The two signed zone gaps of every conflict as affine maps of x (clearance included)."""
+    ct = conflict_times(problem)
+    clr = problem.clearance_time_s
+    rel = ct.release
+    if problem.n_conflicts == 0:
+        empty = sp.csr_matrix((0, problem.n_segments))
+        return Gaps(empty, np.zeros(0), empty, np.zeros(0))
+    return Gaps(
+        (ct.entry[1] - ct.exit[0]).tocsr(), rel[:, 1] - rel[:, 0] - clr,
+        (ct.entry[0] - ct.exit[1]).tocsr(), rel[:, 0] - rel[:, 1] - clr,
+    )
+
+
+def forced_side(problem: Problem) -> np.ndarray:
+    """Per conflict: 0/1 if that side starts inside the zone (it must go first), else −1."""
+    seg = problem.conflict_segments
+    inside = seg[:, :, 0] == 0
+    return np.where(inside[:, 0], 0, np.where(inside[:, 1], 1, -1)).astype(int)
+
+
+def order_from_x(problem: Problem, x: np.ndarray, g: Gaps | None = None) -> np.ndarray:
+    """The crossing order a point x implies: the side with the larger gap goes first.
+
+    This is the verifier's reading (``gap_a >= gap_b`` → a first); a vehicle that starts
+    inside a zone is first regardless (the solve forces it anyway).
+    """
+    if problem.n_conflicts == 0:
+        return np.zeros(0, dtype=int)
+    g = g or gaps(problem)
+    side = np.where(g.ga @ x + g.ka >= g.gb @ x + g.kb, 0, 1)
+    forced = forced_side(problem)
+    side = np.where(forced >= 0, forced, side)
+    veh = problem.conflict_vehicles
+    return veh[np.arange(problem.n_conflicts), side]
+
+
+@dataclass
+class CasadiModel:
+    """Symbolic pieces of one problem, built once and reused for several solves.
+
+    The decision vector is ``z = [x; d; s]``: the inverse speeds x (n) and, when the model is
+    disjunctive, two auxiliary variables per conflict, ``d = t̄_a − t̄_b`` and
+    ``s = Δt_a + Δt_b + clearance + margin``, tied to x by linear equality rows. The paper's
+    constraint is then ``d² − s² ≥ 0``: its Hessian is diagonal in (d, s) instead of a dense
+    block over all segments before each zone, which keeps the model build and every IPOPT
+    iteration cheap.
+    """
+
+    problem: Problem
+    z: ca.SX
+    x: ca.SX
+    travel: ca.SX  # mean travel time (release times dropped), scalar
+    lbz: np.ndarray
+    ubz: np.ndarray
+    numeric: Gaps
+    link: tuple | None  # (g, rhs): d, s linear equalities, or None when not disjunctive
+    disj: ca.SX | None  # (C,) d² − s² ≥ 0
+    maps: tuple | None  # scipy (mid, kd, half, ks) to lift x to z
+    build_time_s: float = 0.0
+
+    @property
+    def n(self) -> int:
+        return self.problem.n_segments
+
+    def lift(self, x: np.ndarray) -> np.ndarray:
+        """The full decision vector z for inverse speeds x."""
+        if self.maps is None:
+            return np.asarray(x, dtype=float)
+        mid, kd, half, ks = self.maps
+        return np.concatenate((x, mid @ x + kd, half @ x + ks))
+
+    def rows(self, a: sp.spmatrix) -> ca.SX:
+        """``a @ x`` for a scipy matrix over x, as SX rows (dense vector, possibly empty)."""
+        a = sp.csr_matrix(a)
+        if a.shape[0] == 0:
+            return ca.SX(0, 1)
+        full = sp.hstack([a, sp.csr_matrix((a.shape[0], self.z.numel() - self.n))])
+        return ca.densify(ca.mtimes(to_dm(full), self.z))
+
+    def forced_rows(self, margin_s: float = SAFETY_MARGIN_S):
+        """``(g, lbg, ubg)``: in-zone vehicles leave before the other enters (plus margin)."""
+        side = forced_side(self.problem)
+        num = self.numeric
+        a = sp.vstack([num.ga[side == 0], num.gb[side == 1]]).tocsr()
+        k = np.concatenate((num.ka[side == 0], num.kb[side == 1]))
+        lbg = margin_s - k
+        return self.rows(a), lbg, np.full(lbg.size, np.inf)
+
+
+def build_model(
+    problem: Problem, *, disjunctive: bool = True, margin_s: float = SAFETY_MARGIN_S
+) -> CasadiModel:
+    """Symbolic x (and d, s), the mean travel time and the disjunctive rows of ``problem``.
+
+    Only the conflicts whose order is free (no vehicle starts inside the zone) get d, s and a
+    disjunctive row; the others take :meth:`CasadiModel.forced_rows`.
+    """
+    t0 = time.perf_counter()
+    n = problem.n_segments
+    num = gaps(problem)
+    lo, hi = bounds(problem)
+    free = np.flatnonzero(forced_side(problem) < 0) if disjunctive else np.zeros(0, int)
+    m = free.size
+    z = ca.SX.sym("z", n + 2 * m)
+    x = z[:n]
+    travel = ca.dot(ca.DM(objective_vector(problem)), x)
+    link = disj = maps = None
+    lbz, ubz = lo, hi
+    if m:
+        ct = conflict_times(problem)
+        rel = ct.release[free]
+        e0, o0 = ct.entry[0][free], ct.exit[0][free]
+        e1, o1 = ct.entry[1][free], ct.exit[1][free]
+        mid = (((e0 + o0) - (e1 + o1)) * 0.5).tocsr()
+        half = (((o0 - e0) + (o1 - e1)) * 0.5).tocsr()
+        kd = rel[:, 0] - rel[:, 1]
+        ks = np.full(m, problem.clearance_time_s + margin_s)
+        eye = sp.identity(m, format="csr")
+        zero = sp.csr_matrix((m, m))
+        # d − mid·x = kd and s − half·x = ks, as constant sparse rows over z.
+        link_a = sp.vstack([sp.hstack([-mid, eye, zero]), sp.hstack([-half, zero, eye])])
+        link = (ca.densify(ca.mtimes(to_dm(link_a), z)), np.concatenate((kd, ks)))
+        d, s = z[n : n + m], z[n + m :]
+        disj = d * d - s * s
+        maps = (mid, kd, half, ks)
+        lbz = np.concatenate((lo, np.full(m, -np.inf), np.full(m, -np.inf)))
+        ubz = np.concatenate((hi, np.full(m, np.inf), np.full(m, np.inf)))
+    return CasadiModel(
+        problem, z, x, travel, lbz, ubz, num, link, disj, maps,
+        build_time_s=time.perf_counter() - t0,
+    )
+
+
+@dataclass(frozen=True)
+class IpoptRun:
+    """Outcome of one IPOPT call."""
+
+    status: Status
+    return_status: str
+    x: np.ndarray | None
+    f: float
+    iterations: int
+    build_time_s: float
+    solve_time_s: float
+
+
+def ipopt_options(*, verbose: bool, time_limit_s: float | None, tol: float) -> dict:
+    """IPOPT options: silent unless verbose, bounded in wall and CPU time, tight tolerances."""
+    opts = {
+        "print_time": bool(verbose),
+        "ipopt.print_level": 5 if verbose else 0,
+        "ipopt.sb": "yes",
+        "ipopt.tol": tol,
+        # Violations must stay below SAFETY_MARGIN_S for the result to verify as it is.
+        "ipopt.constr_viol_tol": 1e-9,
+        "ipopt.acceptable_constr_viol_tol": 1e-8,
+        # Keep x inside the speed bounds exactly (the verifier's relative tolerance is 1e-9).
+        "ipopt.bound_relax_factor": 0.0,
+        # Warm starts: start close to the given point instead of pushing it far inside.
+        "ipopt.bound_push": 1e-6,
+        "ipopt.bound_frac": 1e-6,
+        "ipopt.mu_init": 1e-3,
+        "ipopt.max_iter": 3000,
+    }
+    if time_limit_s is not None:
+        budget = max(float(time_limit_s), 1e-3)
+        opts["ipopt.max_wall_time"] = budget
+        opts["ipopt.max_cpu_time"] = budget
+    return opts
+
+
+def run_ipopt(
+    z: ca.SX,
+    f: ca.SX,
+    g: ca.SX,
+    *,
+    z0: np.ndarray,
+    lbz: np.ndarray,
+    ubz: np.ndarray,
+    lbg: np.ndarray,
+    ubg: np.ndarray,
+    n_x: int,
+    verbose: bool = False,
+    time_limit_s: float | None = None,
+    tol: float = 1e-8,
+) -> IpoptRun:
+    """Create the IPOPT solver for ``min f(z) s.t. lbg ≤ g(z) ≤ ubg, lbz ≤ z ≤ ubz``; run it.
+
+    ``IpoptRun.x`` is the first ``n_x`` entries of the final z (the inverse speeds).
+    """
+    t0 = time.perf_counter()
+    solver = ca.nlpsol(
+        "step1", "ipopt", {"x": z, "f": f, "g": g},
+        ipopt_options(verbose=verbose, time_limit_s=time_limit_s, tol=tol),
+    )
+    t1 = time.perf_counter()
+    try:
+        sol = solver(x0=np.clip(z0, lbz, ubz), lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
+    except RuntimeError as exc:  # IPOPT crashed (e.g. invalid numbers): report, do not raise
+        return IpoptRun(Status.ERROR, f"exception: {exc}", None, float("nan"), 0,
+                        t1 - t0, time.perf_counter() - t1)
+    t2 = time.perf_counter()
+    stats = solver.stats()
+    rs = str(stats.get("return_status", "unknown"))
+    xv = np.asarray(sol["x"], dtype=float).ravel()[:n_x]
+    ok = bool(np.all(np.isfinite(xv)))
+    return IpoptRun(
+        IPOPT_STATUS.get(rs, Status.ERROR),
+        rs,
+        np.clip(xv, lbz[:n_x], ubz[:n_x]) if ok else None,
+        float(sol["f"]),
+        int(stats.get("iter_count", 0)),
+        t1 - t0,
+        t2 - t1,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Helpers shared by the nonlinear formulations: warm start, LP polish, verified candidates
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A verified point: inverse speeds, the order they realise, their mean travel time."""
+
+    label: str
+    x: np.ndarray
+    order_first: np.ndarray
+    objective: float
+
+
+def order_lp_point(
+    problem: Problem, order_first: np.ndarray, backend: str, time_limit_s: float | None
+) -> tuple[np.ndarray | None, Status, str]:
+    """Solve the fixed-order LP; returns (x or None, LP status, solver message)."""
+    from . import backends
+    from .lp import order_lp
+
+    prog = order_lp(problem, order_first)
+    res = backends.solve(prog, backend, time_limit_s=time_limit_s)
+    x = None
+    if res.status == Status.OPTIMAL and res.x is not None:
+        x = np.clip(res.x, prog.lo, prog.hi)
+    return x, res.status, f"{res.status.value}: {res.message}"
+
+
+def verified(problem: Problem, label: str, x: np.ndarray | None, order_first=None):
+    """A :class:`Candidate` if the speeds 1/x pass ``traffic_opt.verify``, else ``None``.
+
+    The order is read off x (so a stated order can never contradict the times).
+    """
+    from traffic_opt.schedule import Schedule
+    from traffic_opt.verify import verify
+
+    if x is None or not np.all(np.isfinite(x)) or np.any(x <= 0):
+        return None
+    order = order_from_x(problem, x) if order_first is None else np.asarray(order_first)
+    sched = Schedule(problem, Status.LOCALLY_OPTIMAL, speed_mps=1.0 / x, order_first=order)
+    if not verify(problem, sched).ok:
+        return None
+    return Candidate(label, x, order, float(objective_vector(problem) @ x))
+
+
+def remaining(deadline: float | None) -> float | None:
+    """Seconds left before ``deadline`` (a ``perf_counter`` value), or ``None``."""
+    if deadline is None:
+        return None
+    return max(deadline - time.perf_counter(), 1e-3)
+
+
+def free_flow_point(problem: Problem) -> np.ndarray:
+    """x at full speed (a start point when no feasible warm start exists)."""
+    return bounds(problem)[0].copy()
+
+
+def best_candidate(candidates: list[Candidate], preference: tuple[str, ...]):
+    """The lowest mean travel time; ties within round-off go to the earlier label."""
+    if not candidates:
+        return None
+    low = min(c.objective for c in candidates)
+    ties = [c for c in candidates if c.objective <= low + 1e-9 * max(1.0, abs(low))]
+    return min(ties, key=lambda c: preference.index(c.label))
+
+
+def failure(
+    problem: Problem,
+    status: Status,
+    detail: str,
+    best: Candidate | None,
+    extra: dict,
+    common: dict,
+    why: str | None = None,
+):
+    """A schedule without speeds that says why, with the best verified point as incumbent.
+
+    ``traffic_opt.solve`` returns ``extra["incumbent"]`` with status ``fallback``.
+    """
+    from traffic_opt.schedule import Schedule
+
+    if status in (Status.OPTIMAL, Status.LOCALLY_OPTIMAL):
+        status = Status.ERROR
+        why = why or "IPOPT converged but the result did not pass verification"
+    why = why or {
+        Status.TIME_LIMIT: "IPOPT stopped at its time or iteration limit",
+        Status.LOCALLY_INFEASIBLE: "IPOPT converged to a point of local infeasibility",
+    }.get(status, "IPOPT failed")
+    msg = f"{why} ({detail})"
+    if best is not None:
+        extra["incumbent"] = Schedule(
+            problem,
+            Status.FALLBACK,
+            speed_mps=1.0 / best.x,
+            order_first=best.order_first,
+            objective=best.objective,
+            message=f"{best.label} point after: {msg}",
+            extra={"incumbent_of": best.label},
+            **common,
+        )
+        msg += f"; incumbent: the verified {best.label} point"
+    return Schedule(problem, status, message=msg, extra=extra, **common)

@@ -1,0 +1,270 @@
+"""Routes on a roadmap (shortest lane paths, networkx) and their segmentation.
+
+A :class:`Route` is a sequence of lanes from a start place to a goal place. A
+:class:`SegmentedPath` cuts it into ``n = round(length / segment_length)`` segments of equal
+length and gives each segment its speed bounds: ``v_max = min(v_max_vehicle,
+sqrt(a_lat_max / max|κ|))`` over the segment (exact, since κ is linear on every clothoid
+piece), so turning segments are slower. It also carries the path as a polyline in arc
+length for the problem's geometry block.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Collection
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+
+from ..errors import ProblemError
+from .roadmap import Roadmap
+
+__all__ = ["Route", "SegmentedPath", "route_graph", "segment_route", "shortest_route"]
+
+
+@dataclass(frozen=True, eq=False)
+class Route:
+    """A lane path: ``lanes[j]`` (roadmap lane indices) starts at arc length ``lane_start_m[j]``.
+
+    ``nodes`` are the node ids visited, ``len(lanes) + 1`` of them.
+    """
+
+    start: str
+    goal: str
+    nodes: tuple[str, ...]
+    lanes: np.ndarray
+    lane_start_m: np.ndarray
+
+    @property
+    def length_m(self) -> float:
+        return float(self.lane_start_m[-1])
+
+    @property
+    def start_node(self) -> str:
+        return self.nodes[0]
+
+    @property
+    def goal_node(self) -> str:
+        return self.nodes[-1]
+
+    @classmethod
+    def from_lanes(cls, roadmap: Roadmap, lanes, start: str | None = None,
+                   goal: str | None = None) -> Route:
+        """A route from a list of consecutive lane indices (or lane ids)."""
+        idx = np.array([roadmap.lane_index[ln] if isinstance(ln, str) else int(ln)
+                        for ln in lanes], dtype=int)
+        if idx.size == 0:
+            raise ProblemError("a route needs at least one lane")
+        ends = roadmap.lane_ends[idx]
+        if np.any(ends[1:, 0] != ends[:-1, 1]):
+            j = int(np.flatnonzero(ends[1:, 0] != ends[:-1, 1])[0])
+            raise ProblemError(
+                f"lane {roadmap.lanes[idx[j + 1]].id!r} does not start where lane "
+                f"{roadmap.lanes[idx[j]].id!r} ends", f"lanes[{j + 1}]"
+            )
+        nodes = (roadmap.nodes[ends[0, 0]].id, *(roadmap.nodes[e].id for e in ends[:, 1]))
+        offsets = np.concatenate(([0.0], np.cumsum(roadmap.lane_length_m[idx])))
+        idx.setflags(write=False)
+        offsets.setflags(write=False)
+        return cls(start or nodes[0], goal or nodes[-1], nodes, idx, offsets)
+
+
+def route_graph(roadmap: Roadmap) -> nx.DiGraph:
+    """The routing graph of a roadmap (cached): node ids, one edge per lane.
+
+    Every location ``L`` also gets a virtual source ``("from", L)`` and sink ``("to", L)``
+    joined to its nodes at zero cost, so a route may start and end at any of its nodes.
+    Of parallel lanes between the same two nodes, the shorter one is kept.
+    """
+    g = roadmap._cache.get("graph")
+    if g is None:
+        g = nx.DiGraph()
+        g.add_nodes_from(n.id for n in roadmap.nodes)
+        for k, lane in enumerate(roadmap.lanes):
+            old = g.get_edge_data(lane.start, lane.end)
+            if old is None or old["weight"] > lane.length_m:
+                g.add_edge(lane.start, lane.end, weight=lane.length_m, lane=k)
+        for name, nids in roadmap.locations.items():
+            for nid in nids:
+                g.add_edge(("from", name), nid, weight=0.0, lane=-1)
+                g.add_edge(nid, ("to", name), weight=0.0, lane=-1)
+        roadmap._cache["graph"] = g
+    return g
+
+
+def shortest_route(
+    roadmap: Roadmap,
+    start: str,
+    goal: str,
+    *,
+    avoid_lanes: Collection[int] | None = None,
+) -> Route:
+    """The shortest lane path from ``start`` to ``goal`` (location names or node ids).
+
+    Parameters
+    ----------
+    avoid_lanes
+        Lane indices the route must not use (e.g. lanes passing other vehicles' goals).
+
+    Raises
+    ------
+    ProblemError
+        If a place is unknown, start and goal coincide, or the goal cannot be reached.
+    """
+    g = route_graph(roadmap)
+    src = _endpoint(roadmap, start, "from", "start")
+    dst = _endpoint(roadmap, goal, "to", "goal")
+    if set(roadmap.resolve(start)) & set(roadmap.resolve(goal)):
+        raise ProblemError(f"start and goal are the same place ({start!r}, {goal!r})", "goal")
+    if avoid_lanes:
+        blocked = avoid_lanes
+
+        def weight(u, v, d):
+            return None if d["lane"] in blocked else d["weight"]
+    else:
+        weight = "weight"
+    try:
+        path = nx.shortest_path(g, src, dst, weight=weight)
+    except nx.NetworkXNoPath:
+        extra = " without the avoided lanes" if avoid_lanes else ""
+        raise ProblemError(
+            f"goal {goal!r} cannot be reached from {start!r} along the lanes{extra}", "goal"
+        ) from None
+    lanes = [g.edges[u, v]["lane"] for u, v in zip(path[:-1], path[1:])]
+    return Route.from_lanes(roadmap, [k for k in lanes if k >= 0], start, goal)
+
+
+def _endpoint(roadmap: Roadmap, place: str, kind: str, what: str):
+    if place in roadmap.locations:
+        return (kind, place)
+    if place in roadmap.node_index:
+        return place
+    raise ProblemError(f"unknown location or node {place!r}", what)
+
+
+# --------------------------------------------------------------------------------------------
+# Segmentation
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class SegmentedPath:
+    """A route cut into segments, with speed bounds and a polyline in arc length.
+
+    Attributes
+    ----------
+    bounds_m
+        Segment boundaries in arc length, shape ``(n+1,)``, from 0 to the route length.
+    length_m, v_min_mps, v_max_mps, max_curvature_1pm
+        Per segment, shape ``(n,)``.
+    s_m, x_m, y_m
+        The path as a polyline: arc length (exactly ``bounds_m[-1]`` at the end) and points.
+    """
+
+    route: Route
+    bounds_m: np.ndarray
+    length_m: np.ndarray
+    v_min_mps: np.ndarray
+    v_max_mps: np.ndarray
+    max_curvature_1pm: np.ndarray
+    s_m: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+
+    @property
+    def n_segments(self) -> int:
+        return int(self.length_m.size)
+
+    @property
+    def path_length_m(self) -> float:
+        return float(self.bounds_m[-1])
+
+
+def segment_route(
+    roadmap: Roadmap,
+    route: Route,
+    *,
+    segment_length_m: float = 1.0,
+    v_max_mps: float = 1.5,
+    v_min_mps: float = 0.02,
+    a_lat_max_mps2: float = 0.5,
+    geometry_tolerance_m: float = 1e-3,
+) -> SegmentedPath:
+    """Cut ``route`` into segments of about ``segment_length_m`` with curvature speed limits.
+
+    Raises
+    ------
+    ProblemError
+        For a non-positive parameter (naming it) or when ``v_min`` exceeds a segment's
+        curvature speed limit.
+    """
+    for name, value in (("segment_length_m", segment_length_m), ("v_max_mps", v_max_mps),
+                        ("v_min_mps", v_min_mps), ("a_lat_max_mps2", a_lat_max_mps2),
+                        ("geometry_tolerance_m", geometry_tolerance_m)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ProblemError(f"must be finite and > 0, got {value!r}", name)
+    total = route.length_m
+    n = max(1, round(total / segment_length_m))
+    bounds = np.linspace(0.0, total, n + 1)
+    lengths = np.diff(bounds)
+
+    # Exact max |κ| per segment: κ is linear on each clothoid piece, so on the overlap of a
+    # piece and a segment it peaks at one of the overlap's two ends.
+    p_s0, p_s1, p_k0, p_dk = [], [], [], []
+    for lane_k, off in zip(route.lanes, route.lane_start_m[:-1]):
+        lane = roadmap.lanes[lane_k]
+        p_s0.append(off + lane.piece_start_m[:-1])
+        p_s1.append(off + lane.piece_start_m[1:])
+        p_k0.append(lane.pieces[:, 3])
+        p_dk.append(lane.pieces[:, 4])
+    s0, s1 = np.concatenate(p_s0), np.concatenate(p_s1)
+    k0, dk = np.concatenate(p_k0), np.concatenate(p_dk)
+    keep = s1 > s0
+    s0, s1, k0, dk = s0[keep], s1[keep], k0[keep], dk[keep]
+    first = np.clip(np.searchsorted(bounds, s0, side="right") - 1, 0, n - 1)
+    last = np.clip(np.searchsorted(bounds, s1, side="left") - 1, 0, n - 1)
+    counts = last - first + 1
+    piece = np.repeat(np.arange(s0.size), counts)
+    seg = first[piece] + _ranges(counts)
+    lo = np.maximum(bounds[seg], s0[piece]) - s0[piece]
+    hi = np.minimum(bounds[seg + 1], s1[piece]) - s0[piece]
+    kap = np.maximum(np.abs(k0[piece] + dk[piece] * lo), np.abs(k0[piece] + dk[piece] * hi))
+    kmax = np.zeros(n)
+    np.maximum.at(kmax, seg, kap)
+    with np.errstate(divide="ignore"):
+        vmax = np.minimum(v_max_mps, np.sqrt(a_lat_max_mps2 / kmax))
+    if np.any(vmax < v_min_mps):
+        k = int(np.flatnonzero(vmax < v_min_mps)[0])
+        raise ProblemError(
+            f"v_min {v_min_mps} m/s exceeds the curvature speed limit {vmax[k]:.4g} m/s of "
+            f"segment {k} (|κ| = {kmax[k]:.4g} 1/m)", "v_min_mps"
+        )
+    vmin = np.full(n, float(v_min_mps))
+
+    # Polyline: per-lane polylines joined end to end (a lane's first point is the previous
+    # lane's last one, so it is dropped).
+    s_parts, xy_parts = [], []
+    for j, (lane_k, off) in enumerate(zip(route.lanes, route.lane_start_m[:-1])):
+        s, xy = roadmap.lane_polyline(int(lane_k), geometry_tolerance_m)
+        cut = 0 if j == 0 else 1
+        s_parts.append(off + s[cut:])
+        xy_parts.append(xy[cut:])
+    s_all = np.concatenate(s_parts)
+    xy = np.concatenate(xy_parts)
+    s_all[-1] = bounds[-1]
+    ok = np.concatenate(([True], np.diff(s_all) > 0))  # drop zero-length steps, if any
+    s_all, xy = s_all[ok], xy[ok]
+    arrays = [bounds, lengths, vmin, vmax, kmax, s_all, xy[:, 0].copy(), xy[:, 1].copy()]
+    for arr in arrays:
+        arr.setflags(write=False)
+    return SegmentedPath(route, *arrays)
+
+
+def _ranges(counts: np.ndarray) -> np.ndarray:
+    """``concatenate([arange(c) for c in counts])``, vectorised."""
+    total = int(counts.sum())
+    if total == 0:
+        return np.zeros(0, dtype=int)
+    starts = np.cumsum(counts) - counts
+    return np.arange(total) - np.repeat(starts, counts)

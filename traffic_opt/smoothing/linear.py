@@ -1,0 +1,36 @@
+"""The ``none`` smoother: the raw Step-1 profile, piecewise-linear ``s(t)``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Smoother
+from .trajectory import Trajectory
+
+__all__ = ["NoSmoother"]
+
+
+class NoSmoother(Smoother):
+    """Constant speed on every segment: ``coeffs = [s_k, v_k, 0, 0, 0, 0]``.
+
+    The speed jumps at every segment boundary (``continuous = False``); this is the
+    reference against which the smoothers are compared.
+    """
+
+    name = "none"
+    continuous = False
+
+    def __init__(self):
+        pass
+
+    def trajectories(self, schedule) -> tuple[Trajectory, ...]:
+        p = schedule.problem
+        speeds = schedule.speed_mps
+        out = []
+        for i, veh in enumerate(p.vehicles):
+            a, b = p.offsets[i], p.offsets[i + 1]
+            coeffs = np.zeros((b - a, 6))
+            coeffs[:, 0] = veh.segment_start_m[:-1]
+            coeffs[:, 1] = speeds[a:b]
+            out.append(Trajectory(schedule.vehicle_times(i), coeffs))
+        return tuple(out)
