@@ -22,7 +22,7 @@ occupancy intervals are at least ``clearance`` apart, in one order or the other.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np

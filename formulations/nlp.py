@@ -9,7 +9,7 @@ jumps that Step 2 has to smooth out) and the weight ``w`` is in s per (m/s)²: a
 1 m/s costs as much as ``w`` seconds of mean travel time. The model is non-convex in x and is
 solved locally by IPOPT through CasADi, warm-started from the LP of the same order.
 
-Two variants (parameter ``order``):
+Two variants (parameter ``ordering``):
 
 ``"heuristic"``
     Fixed order — the imposed ``order`` or the precedence-graph heuristic's — with the linear
@@ -82,7 +82,7 @@ class NLP(Formulation):
     weight
         ``w`` ≥ 0 in s per (m/s)² (s³/m²): the cost of a squared speed jump between
         consecutive segments, in seconds of mean travel time.
-    order
+    ordering
         ``"heuristic"`` (fixed order: the imposed one, else the heuristic's; linear zone rows)
         or ``"free"`` (the solver chooses it through the disjunctive constraints).
     backend
@@ -92,7 +92,8 @@ class NLP(Formulation):
     tol
         IPOPT's convergence tolerance.
     time_limit_s
-        Wall-clock budget of the whole solve.
+        Wall-clock budget of the IPOPT solves (shared by both stages of ``"free"``); the
+        warm-start LP always runs to completion.
     verbose
         Print IPOPT's log.
     """
@@ -103,7 +104,7 @@ class NLP(Formulation):
         self,
         *,
         weight: float = 1.0,
-        order: str = "heuristic",
+        ordering: str = "heuristic",
         backend: str | None = None,
         lp_backend: str = "direct",
         tol: float = 1e-8,
@@ -112,20 +113,20 @@ class NLP(Formulation):
     ):
         super().__init__(backend=backend, time_limit_s=time_limit_s, verbose=verbose)
         self.weight = weight
-        self.order = order
+        self.ordering = ordering
         self.lp_backend = lp_backend
         self.tol = tol
 
     def _solve(self, problem: Problem, *, warm_start=None, order=None) -> Schedule:
         if self.backend not in (None, "ipopt"):
             raise ValueError(f"nlp supports backend 'ipopt' only, got {self.backend!r}")
-        if self.order not in _ORDERS:
-            raise ValueError(f"nlp order must be one of {_ORDERS}, got {self.order!r}")
+        if self.ordering not in _ORDERS:
+            raise ValueError(f"nlp ordering must be one of {_ORDERS}, got {self.ordering!r}")
         if not (np.isfinite(self.weight) and self.weight >= 0):
             raise ValueError(f"nlp weight must be finite and >= 0, got {self.weight!r}")
         t_start = time.perf_counter()
         deadline = None if self.time_limit_s is None else t_start + float(self.time_limit_s)
-        free = self.order == "free"
+        free = self.ordering == "free"
         w = float(self.weight)
         jumps = jump_matrix(problem)
 
@@ -133,7 +134,7 @@ class NLP(Formulation):
             v = 1.0 / x
             return float(problem.length_m @ x / problem.n_vehicles + w * np.sum((jumps @ v) ** 2))
 
-        extra: dict = {"order_mode": self.order, "weight": w}
+        extra: dict = {"order_mode": self.ordering, "weight": w}
         t_heur = 0.0
         if order is None:
             t0 = time.perf_counter()
@@ -147,9 +148,7 @@ class NLP(Formulation):
             start = verified(problem, "warm_start", x0)
             extra["warm_start"] = "schedule"
         else:
-            x0, lp_status, msg = order_lp_point(
-                problem, order, self.lp_backend, remaining(deadline)
-            )
+            x0, lp_status, msg = order_lp_point(problem, order, self.lp_backend, None)
             start = verified(problem, "warm_start", x0, order)
             extra["warm_start"] = "lp"
             if x0 is None:

@@ -14,7 +14,11 @@ row instead of a free choice.
 The feasible set is a union of polyhedra (one per order), so the model is non-convex: it is
 solved locally by IPOPT through CasADi (exact sparse derivatives of an SX model built once per
 problem from the sparse time maps), warm-started from the LP of the heuristic order (or of the
-imposed ``order``, or from the ``warm_start`` schedule).
+imposed ``order``, or from the ``warm_start`` schedule). That LP point is itself a KKT point
+of the disjunctive model (near it, the feasible set is the polyhedron of its order), so from
+there IPOPT rarely changes the order; ``start="free_flow"`` starts IPOPT from full speed
+instead, where it resolves the overlaps and picks an order of its own, while the LP point
+stays a candidate.
 
 **Polish.** IPOPT meets constraints only up to its tolerance, so the order is read off its
 point (in each zone, whichever interval comes first) and the LP for that order is solved
@@ -66,12 +70,19 @@ class QP(Formulation):
         Nonlinear solver; only ``"ipopt"`` (the default, also for ``None``).
     lp_backend
         Backend of the warm-start and polish LPs (see :mod:`formulations.backends`).
+    start
+        Where IPOPT starts: ``"lp"`` (the paper's warm start: the LP point, a KKT point of
+        the disjunctive model, so IPOPT mostly stays with its order) or ``"free_flow"``
+        (everybody at full speed, infeasible: IPOPT resolves the overlaps and so picks an
+        order itself). Either way the warm start stays a candidate, so the result is never
+        worse than it.
     polish
         Re-solve the LP for the order IPOPT found (recommended: it makes the result exact).
     tol
         IPOPT's convergence tolerance.
     time_limit_s
-        Wall-clock budget of the whole solve (warm start, IPOPT, polish).
+        Wall-clock budget of IPOPT (the warm-start and polish LPs, milliseconds, always run
+        to completion so that a verified incumbent exists).
     verbose
         Print IPOPT's log.
     """
@@ -83,6 +94,7 @@ class QP(Formulation):
         *,
         backend: str | None = None,
         lp_backend: str = "direct",
+        start: str = "lp",
         polish: bool = True,
         tol: float = 1e-8,
         time_limit_s: float | None = None,
@@ -90,12 +102,15 @@ class QP(Formulation):
     ):
         super().__init__(backend=backend, time_limit_s=time_limit_s, verbose=verbose)
         self.lp_backend = lp_backend
+        self.start = start
         self.polish = polish
         self.tol = tol
 
     def _solve(self, problem: Problem, *, warm_start=None, order=None) -> Schedule:
         if self.backend not in (None, "ipopt"):
             raise ValueError(f"qp supports backend 'ipopt' only, got {self.backend!r}")
+        if self.start not in ("lp", "free_flow"):
+            raise ValueError(f"qp start must be 'lp' or 'free_flow', got {self.start!r}")
         t_start = time.perf_counter()
         deadline = None if self.time_limit_s is None else t_start + float(self.time_limit_s)
         extra: dict = {}
@@ -110,18 +125,21 @@ class QP(Formulation):
         t0 = time.perf_counter()
         if warm_start is not None and warm_start.ok:
             x0 = 1.0 / warm_start.speed_mps
-            start = verified(problem, "warm_start", x0)
+            warm = verified(problem, "warm_start", x0)
             extra["warm_start"] = "schedule"
         else:
-            x0, _, msg = order_lp_point(problem, order, self.lp_backend, remaining(deadline))
-            start = verified(problem, "warm_start", x0, order)
+            x0, _, msg = order_lp_point(problem, order, self.lp_backend, None)
+            warm = verified(problem, "warm_start", x0, order)
             extra["warm_start"] = "lp" if x0 is not None else f"free_flow (LP: {msg})"
             if x0 is None:
                 x0 = free_flow_point(problem)
-        if start is not None:
-            candidates.append(start)
-            extra["warm_start_objective_s"] = start.objective
+        if warm is not None:
+            candidates.append(warm)
+            extra["warm_start_objective_s"] = warm.objective
         t_warm = time.perf_counter() - t0
+        if self.start == "free_flow":
+            x0 = free_flow_point(problem)
+        extra["ipopt_start"] = self.start
 
         # 2. Model: disjunctive rows for free conflicts, linear rows for in-zone vehicles.
         model = build_model(problem)
@@ -156,9 +174,7 @@ class QP(Formulation):
             ipopt_order = order_from_x(problem, run.x, model.numeric)
             extra["order_changes"] = int(np.sum(ipopt_order != order))
             if self.polish:
-                xp, _, msg = order_lp_point(
-                    problem, ipopt_order, self.lp_backend, remaining(deadline)
-                )
+                xp, _, msg = order_lp_point(problem, ipopt_order, self.lp_backend, None)
                 pol = verified(problem, "polished", xp, ipopt_order)
                 if pol is not None:
                     candidates.append(pol)

@@ -203,7 +203,8 @@ def smooth(schedule: Schedule, smoother="paper", **options) -> Plan:
             + report.summary(10)
         )
     status = schedule.status.value if report.limits_ok else "limits_exceeded"
-    extra = dict(getattr(model, "last_info", None) or {})
+    info = getattr(model, "last_info", None)
+    extra = {} if info is None else {"smoother_info": info}
     return draft.with_(report=report, status=status, extra=extra)
 
 

@@ -22,10 +22,10 @@ class Status(StrEnum):
     The members separate what a solver *proved* from what it only *found*:
 
     ``OPTIMAL``
-        A global optimum (LP, MILP with zero gap, or a QP/NLP polished by the LP for the
-        order it found, which is then optimal *for that order*).
+        A proven optimum: of the LP for its crossing order, or of the MILP over all orders.
     ``LOCALLY_OPTIMAL``
-        A local optimum of a non-convex model (IPOPT), feasible and verified.
+        A local optimum of a non-convex model (``qp``/``nlp`` through IPOPT, polished to an
+        exactly feasible point), feasible and verified.
     ``TIME_LIMIT``
         Stopped by the time limit with a feasible, verified incumbent (see ``mip_gap``).
     ``FALLBACK``

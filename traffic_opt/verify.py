@@ -304,7 +304,7 @@ def _check_trajectories(problem, plan, times, out, checks, figures):
     checks += ["coverage", "kept_times", "v_nonnegative", "continuity", "boundary", "limits"]
     ids = problem.vehicle_ids
     continuous = plan.smoother != "none"
-    peak_a, peak_j, v_min_all = {}, {}, np.inf
+    peak_a, peak_j, peak_v, v_min_all = {}, {}, {}, np.inf
     for i, (v, traj, t) in enumerate(zip(problem.vehicles, plan.trajectories, times)):
         vid = ids[i]
         knots = np.asarray(traj.knots_s, dtype=float)
@@ -346,8 +346,9 @@ def _check_trajectories(problem, plan, times, out, checks, figures):
                 )
             )
         # v ≥ 0 exactly: minimum of each piece's v(t) polynomial.
-        vmin, _ = _extrema(_deriv(c, 1), h)
+        vmin, vmax = _extrema(_deriv(c, 1), h)
         v_min_all = min(v_min_all, float(np.min(vmin)))
+        peak_v[vid] = float(max(np.max(vmax), -np.min(vmin)))
         for k in np.flatnonzero(vmin < -SPEED_TOL_MPS)[:5]:
             out.append(
                 Violation(
@@ -384,6 +385,7 @@ def _check_trajectories(problem, plan, times, out, checks, figures):
                 )
             )
     figures["min_speed_mps"] = v_min_all
+    figures["peak_speed_mps"] = peak_v
     figures["peak_abs_a_mps2"] = peak_a
     figures["peak_abs_j_mps3"] = peak_j
 
@@ -435,7 +437,13 @@ def _check_distance(problem, plan, tol_m, out, checks, figures):
     except ImportError:  # geometry package not available: the check cannot run
         return
     checks.append("distance")
-    res = min_footprint_distance(problem, plan.trajectories, tolerance_m=tol_m)
+    # The distance certificate rests on a speed bound: use each trajectory's exact peak speed
+    # (a smoothed profile may overshoot its segments' v_max).
+    peaks = figures.get("peak_speed_mps", {})
+    bound = [max(peaks.get(v, 0.0), 1e-6) for v in problem.vehicle_ids]
+    res = min_footprint_distance(
+        problem, plan.trajectories, tolerance_m=tol_m, speed_bound_mps=bound
+    )
     figures["min_distance_m"] = res.distance_m
     if res.distance_m < 0:
         a, b = res.vehicles

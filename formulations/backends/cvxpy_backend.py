@@ -30,7 +30,8 @@ def _solve(program: LinearProgram, solver: str, time_limit_s, verbose) -> Linear
     if integer and solver != cp.HIGHS:
         return LinearResult(Status.ERROR, None, message=f"{solver} cannot solve integer programs")
     if integer:
-        x = cp.Variable(program.n_variables, integer=list(np.flatnonzero(program.integer)))
+        # cvxpy takes the integer columns as a tuple of index arrays (one per dimension).
+        x = cp.Variable(program.n_variables, integer=(np.flatnonzero(program.integer),))
     else:
         x = cp.Variable(program.n_variables)
     cons = [x >= program.lo, x <= program.hi]

@@ -73,13 +73,11 @@ def derive() -> dict:
         the quadratic ``q`` with ``Q = 9 q²`` when ``v0 = a0 = 0`` / ``vT = aT = 0``.
     """
     gens = (l20, l10, l30, T)
-    G = sp.groebner(
-        equations(), *gens, order="lex", method="f5b", domain=sp.QQ.frac_field(*PARAMS)
-    )
+    G = sp.groebner(equations(), *gens, order="lex", method="f5b", domain=sp.QQ.frac_field(*PARAMS))
     quartic = back = None
     back = {}
     for g in G.exprs:
-        num, den = sp.fraction(sp.together(g))
+        num, _ = sp.fraction(sp.together(g))
         P = sp.Poly(num, *gens)
         if P.degree(l20) == P.degree(l10) == P.degree(l30) == 0:
             quartic = sp.Poly(num, T)

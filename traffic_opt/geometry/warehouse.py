@@ -190,8 +190,12 @@ def _build(p: WarehouseParams) -> Warehouse:
 
     gates = []
     if p.n_gates:
-        gx = np.linspace(xs[0], xs[-1], p.n_gates + 2)[1:-1] if p.n_gates and len(xs) > 1 \
-            else np.full(p.n_gates, xs[0])
+        # Gates face the middle between two aisles, spread evenly along the wall.
+        between = np.unique(np.round(np.linspace(0, max(p.n_aisles - 2, 0), p.n_gates)))
+        if p.n_aisles >= 2 and between.size == p.n_gates:
+            gx = xs[between.astype(int)] + pitch / 2
+        else:
+            gx = np.linspace(xs[0] - pitch / 2, xs[-1] + pitch / 2, p.n_gates)
         gy = -2 * c - sp  # the spur's corridor end: the eastbound lane is its near lane
         for j, x in enumerate(gx):
             g = f"g{j}"

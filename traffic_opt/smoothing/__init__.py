@@ -49,7 +49,9 @@ def get(name: str) -> type[Smoother]:
     try:
         entry = _REGISTRY[name]
     except KeyError:
-        raise KeyError(f"unknown smoother {name!r}; known: {', '.join(sorted(_REGISTRY))}") from None
+        raise KeyError(
+            f"unknown smoother {name!r}; known: {', '.join(sorted(_REGISTRY))}"
+        ) from None
     if isinstance(entry, str):
         module, cls = entry.split(":")
         entry = getattr(importlib.import_module(module), cls)

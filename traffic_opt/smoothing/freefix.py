@@ -72,7 +72,9 @@ class FreeFixResult:
 
 def quartic(L, v0, a0, vT, aT) -> np.ndarray:
     """Coefficients ``(n, 5)`` of ``Q``, highest power first: ``c4, c3, c2, c1, c0``."""
-    L, v0, a0, vT, aT = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (L, v0, a0, vT, aT)))
+    L, v0, a0, vT, aT = np.broadcast_arrays(
+        *(np.asarray(x, dtype=float) for x in (L, v0, a0, vT, aT))
+    )
     c = gen.quartic_coefficients(L.ravel(), v0.ravel(), a0.ravel(), vT.ravel(), aT.ravel())
     return np.stack([np.broadcast_to(np.asarray(x, dtype=float), L.size) for x in c], axis=1)
 
@@ -130,7 +132,7 @@ def rest_start_duration(L, vT, aT) -> np.ndarray:
 
 
 def rest_end_duration(L, v0, a0) -> np.ndarray:
-    """FreeFix duration from ``(v0, a0)`` to rest (``vT = aT = 0``): first positive root of ``q``."""
+    """FreeFix duration from ``(v0, a0)`` to rest (``vT = aT = 0``): first positive root of q."""
     return _first_positive_quadratic_root(*gen.rest_end_quadratic(L, v0, a0, 0.0, 0.0))
 
 
@@ -167,7 +169,9 @@ def solve(L, v0, a0, vT, aT, *, back_substitution: bool = True) -> FreeFixResult
         T[re] = rest_end_duration(L[re], v0[re], a0[re])
     gen_rows = ~(rest_start | rest_end)
     if gen_rows.any():
-        T[gen_rows] = _first_minimum(quartic(L[gen_rows], v0[gen_rows], a0[gen_rows], vT[gen_rows], aT[gen_rows]))
+        T[gen_rows] = _first_minimum(
+            quartic(L[gen_rows], v0[gen_rows], a0[gen_rows], vT[gen_rows], aT[gen_rows])
+        )
     ok = np.isfinite(T) & (T > 0)
     Tsafe = np.where(ok, T, 1.0)
     coeffs = fixfix.coefficients(L, Tsafe, v0, a0, vT, aT)

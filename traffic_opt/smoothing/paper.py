@@ -28,18 +28,25 @@ from .trajectory import Trajectory, piece_range, poly_derivative
 
 __all__ = ["PaperSmoother", "Pieces", "paper_boundary_states", "paper_pieces"]
 
+
 # Bernstein coefficients of a quartic on [0, ½] and [½, 1] from its power coefficients: all
 # ≥ 0 is a cheap sufficient test for v ≥ 0 (convex hull) that clears almost every segment
 # without root finding (splitting in two removes ~3/4 of the inconclusive cases).
 def _bernstein_halves() -> np.ndarray:
     deg = 4
     to_bern = np.array(
-        [[math.comb(i, m) / math.comb(deg, m) if m <= i else 0.0 for m in range(deg + 1)] for i in range(deg + 1)]
+        [
+            [math.comb(i, m) / math.comb(deg, m) if m <= i else 0.0 for m in range(deg + 1)]
+            for i in range(deg + 1)
+        ]
     )
     blocks = []
     for a in (0.0, 0.5):  # p(a + x/2) in powers of x, then Bernstein
         shift = np.array(
-            [[math.comb(j, i) * a ** (j - i) * 0.5**i if i <= j else 0.0 for j in range(deg + 1)] for i in range(deg + 1)]
+            [
+                [math.comb(j, i) * a ** (j - i) * 0.5**i if i <= j else 0.0 for j in range(deg + 1)]
+                for i in range(deg + 1)
+            ]
         )
         blocks.append(to_bern @ shift)
     return np.vstack(blocks).T
@@ -150,7 +157,9 @@ def paper_pieces(schedule, *, use_three_phase: bool = True) -> tuple[Pieces, dic
         tp = three_phase(L[bad], T[bad], vs[bad], as_[bad], ve[bad], ae[bad])
         info["three_phase_ok"] = tp.ok
         info["three_phase"] = tp
-        present = tp.present
+        # phases shorter than 1e-12·T would give (numerically) repeated knots: drop them,
+        # which moves s, v, a at the join by at most ~1e-12·T·v
+        present = tp.durations_s > 1e-12 * T[bad, None]
         n_pieces[bad] = present.sum(axis=1)
         seg = np.repeat(np.arange(L.size), n_pieces)
         first = np.concatenate(([0], np.cumsum(n_pieces)[:-1]))
@@ -161,7 +170,9 @@ def paper_pieces(schedule, *, use_three_phase: bool = True) -> tuple[Pieces, dic
         rows, cols = np.nonzero(present)
         rank = np.cumsum(present, axis=1)[rows, cols] - 1
         dest = first[bad[rows]] + rank
-        start_in_seg = np.concatenate([np.zeros((bad.size, 1)), np.cumsum(tp.durations_s, axis=1)[:, :2]], axis=1)
+        start_in_seg = np.concatenate(
+            [np.zeros((bad.size, 1)), np.cumsum(tp.durations_s, axis=1)[:, :2]], axis=1
+        )
         knots[dest] = t0[bad[rows]] + start_in_seg[rows, cols]
         cc = tp.coeffs[rows, cols].copy()
         cc[:, 0] += c[bad[rows], 0]

@@ -153,7 +153,9 @@ def three_phase(L, T, v0, a0, vT, aT) -> ThreePhaseResult:
     room = T - t_a
     joined = has_c & ~(t_free <= room)
     t_c = np.where(has_c, np.where(joined, room, t_free), 0.0)
-    c_c = fixfix.coefficients(np.where(has_c, L_c, 1.0), np.where(t_c > 0, t_c, 1.0), 0.0, 0.0, vT, aT)
+    c_c = fixfix.coefficients(
+        np.where(has_c, L_c, 1.0), np.where(t_c > 0, t_c, 1.0), 0.0, 0.0, vT, aT
+    )
     c_c[:, 0] = L_a
     t_b = np.where(joined, 0.0, np.clip(T - t_a - t_c, 0.0, None))
 

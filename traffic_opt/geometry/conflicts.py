@@ -1,0 +1,333 @@
+"""Conflict zones from footprints swept along the vehicles' paths.
+
+Two segments (of two vehicles) conflict when a point of one comes closer than the clearance
+``2 r + margin`` to a point of the other. A zone is a maximal run of conflicting segments of
+each vehicle (paper §II, Fig. 1–2): for a pair (a, b), the segments of a that conflict with
+any segment of b form runs, so do b's; a zone pairs an a-run with a b-run that conflict with
+each other, as inclusive ranges (:class:`traffic_opt.Conflict`). A pair can have several
+zones (two crossings, a crossing and a shared corridor, …).
+
+How it scales. Paths are sequences of roadmap lanes, so the geometry is done once per map:
+:class:`LaneProximity` samples every lane (spacing ``h``), finds with a KD-tree (scipy
+``cKDTree``) every pair of samples closer than ``clearance + h``, and stores, per pair of
+lanes, boxes ``[a0, a1] × [b0, b1]`` in the lanes' own arc lengths that contain every pair of
+points closer than the clearance. A scenario then only joins its vehicles' lane sequences
+with those boxes, maps the boxes to segment ranges (``searchsorted``) and takes 1-D runs, all
+vectorised. The test never misses a conflict; it may flag a segment pair whose points are
+up to about ``2 h`` farther apart than the clearance (``h = resolution_m``, 0.1 m).
+
+Endpoints. A vehicle whose start lies on another's path is already in their zone: the zone
+starts at its segment 0 and it goes first. If both vehicles of a zone start in it, or a
+vehicle's goal lies on another's path (it would block it forever; condition 3 of the
+paper's Theorem 1), :func:`find_conflicts` raises :class:`~traffic_opt.errors.InfeasibleError`
+naming both. A goal near only the *start* of another path is allowed: that vehicle leaves
+before the other arrives.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.spatial import cKDTree
+
+from ..errors import InfeasibleError, ProblemError
+from ..problem import Conflict
+from .roadmap import Roadmap
+from .routing import SegmentedPath, _ranges
+
+__all__ = ["LaneProximity", "find_conflicts", "lane_proximity"]
+
+
+@dataclass(frozen=True, eq=False)
+class LaneProximity:
+    """Which parts of which lanes (and nodes) come within ``clearance_m`` of each other.
+
+    Boxes are sorted by lane ``a``; lane ``k``'s boxes are ``box_ptr[k]:box_ptr[k+1]``. Box
+    ``j`` says: points of lane ``box_a[j]`` with arc length in ``[a0[j], a1[j]]`` may come
+    within the clearance of points of lane ``box_b[j]`` in ``[b0[j], b1[j]]``, and every
+    such pair of points lies in some box. Node boxes (``node_ptr``, ``node_lane``,
+    ``node_s0``, ``node_s1``) say the same for a node's position and the lanes.
+    """
+
+    clearance_m: float
+    resolution_m: float
+    box_ptr: np.ndarray
+    box_a: np.ndarray
+    box_b: np.ndarray
+    a0: np.ndarray
+    a1: np.ndarray
+    b0: np.ndarray
+    b1: np.ndarray
+    node_ptr: np.ndarray
+    node_lane: np.ndarray
+    node_s0: np.ndarray
+    node_s1: np.ndarray
+
+    @property
+    def n_boxes(self) -> int:
+        return int(self.box_a.size)
+
+    def lanes_near_node(self, node: int) -> np.ndarray:
+        """Indices of the lanes that pass within the clearance of a node's position."""
+        return np.unique(self.node_lane[self.node_ptr[node]:self.node_ptr[node + 1]])
+
+
+def lane_proximity(roadmap: Roadmap, clearance_m: float, resolution_m: float = 0.1
+                   ) -> LaneProximity:
+    """The proximity table of a roadmap for a clearance (cached on the roadmap).
+
+    Parameters
+    ----------
+    clearance_m
+        Sum of the two footprint radii plus the margin.
+    resolution_m
+        Lane sampling step ``h``. Every point of a lane is within ``h/2`` (in arc length,
+        hence in distance) of a sample, so two points closer than the clearance have
+        samples closer than ``clearance + h``: that is the KD-tree radius.
+    """
+    for name, value in (("clearance_m", clearance_m), ("resolution_m", resolution_m)):
+        if not (math.isfinite(value) and value > 0):
+            raise ProblemError(f"must be finite and > 0, got {value}", name)
+    key = ("proximity", float(clearance_m), float(resolution_m))
+    if key not in roadmap._cache:
+        roadmap._cache[key] = _build_proximity(roadmap, float(clearance_m), float(resolution_m))
+    return roadmap._cache[key]
+
+
+def _build_proximity(roadmap: Roadmap, clearance: float, h: float) -> LaneProximity:
+    smp = roadmap.lane_samples(h)
+    n_lanes = len(roadmap.lanes)
+    half = smp.step_m / 2  # per lane
+    length = roadmap.lane_length_m
+    tree = cKDTree(smp.xy_m)
+    radius = clearance + float(smp.step_m.max())
+    ij = tree.query_pairs(radius, output_type="ndarray")
+    n = smp.s_m.size
+    # Both orders plus every sample with itself, as a CSR matrix: rows come out sorted by
+    # sample i and, after sort_indices, columns j by sample, hence by lane (O(nnz), no sort
+    # of the millions of pairs).
+    rows = np.concatenate([ij[:, 0], ij[:, 1], np.arange(n)])
+    cols = np.concatenate([ij[:, 1], ij[:, 0], np.arange(n)])
+    m = coo_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=(n, n)).tocsr()
+    m.sort_indices()
+    i = np.repeat(np.arange(n), np.diff(m.indptr))
+    j = m.indices
+    lb = smp.lane[j]
+    # Per (sample i, lane b): the first and last near sample of lane b.
+    new = np.ones(i.size, dtype=bool)
+    new[1:] = (i[1:] != i[:-1]) | (lb[1:] != lb[:-1])
+    g0 = np.flatnonzero(new)
+    g1 = np.concatenate((g0[1:], [i.size])) - 1
+    gi, gb, jlo, jhi = i[g0], lb[g0], j[g0], j[g1]
+    ga = smp.lane[gi]
+    order = np.lexsort((gi, gb, ga))
+    gi, gb, ga, jlo, jhi = gi[order], gb[order], ga[order], jlo[order], jhi[order]
+    # A new box wherever the lane pair changes or the run of lane-a samples has a gap.
+    new = np.ones(gi.size, dtype=bool)
+    new[1:] = (ga[1:] != ga[:-1]) | (gb[1:] != gb[:-1]) | (gi[1:] - gi[:-1] > 1)
+    start = np.flatnonzero(new)
+    end = np.concatenate((start[1:], [gi.size])) - 1
+    box_a, box_b = ga[start], gb[start]
+    s = smp.s_m
+    a0 = np.maximum(s[gi[start]] - half[box_a], 0.0)
+    a1 = np.minimum(s[gi[end]] + half[box_a], length[box_a])
+    b0 = np.maximum(np.minimum.reduceat(s[jlo], start) - half[box_b], 0.0)
+    b1 = np.minimum(np.maximum.reduceat(s[jhi], start) + half[box_b], length[box_b])
+    box_ptr = np.searchsorted(box_a, np.arange(n_lanes + 1))
+
+    # Nodes: samples within clearance + h/2 of each node's position.
+    hits = tree.query_ball_point(roadmap.node_xy, clearance + float(half.max()))
+    counts = np.array([len(x) for x in hits])
+    node = np.repeat(np.arange(len(roadmap.nodes)), counts)
+    samp = np.concatenate([np.asarray(x, dtype=int) for x in hits]) if counts.sum() else \
+        np.zeros(0, dtype=int)
+    order = np.lexsort((samp, node))
+    node, samp = node[order], samp[order]
+    lane = smp.lane[samp]
+    new = np.ones(samp.size, dtype=bool)
+    new[1:] = (node[1:] != node[:-1]) | (lane[1:] != lane[:-1]) | (samp[1:] - samp[:-1] > 1)
+    start = np.flatnonzero(new)
+    end = np.concatenate((start[1:], [samp.size])) - 1
+    node_lane = lane[start]
+    node_s0 = np.maximum(s[samp[start]] - half[node_lane], 0.0)
+    node_s1 = np.minimum(s[samp[end]] + half[node_lane], length[node_lane])
+    node_ptr = np.searchsorted(node[start], np.arange(len(roadmap.nodes) + 1))
+    arrays = (box_ptr, box_a, box_b, a0, a1, b0, b1, node_ptr, node_lane, node_s0, node_s1)
+    for arr in arrays:
+        arr.setflags(write=False)
+    return LaneProximity(clearance, h, *arrays)
+
+
+# --------------------------------------------------------------------------------------------
+# Zones of a set of paths
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _Occurrences:
+    """Every (vehicle, lane) of the routes, with the lane's start along the vehicle's path."""
+
+    vehicle: np.ndarray
+    lane: np.ndarray
+    offset_m: np.ndarray
+    by_lane: np.ndarray  # occurrence indices sorted by lane
+    lane_ptr: np.ndarray  # CSR into by_lane
+
+    @classmethod
+    def of(cls, paths: Sequence[SegmentedPath], n_lanes: int) -> _Occurrences:
+        lanes = [p.route.lanes for p in paths]
+        vehicle = np.repeat(np.arange(len(paths)), [len(x) for x in lanes])
+        lane = np.concatenate(lanes)
+        offset = np.concatenate([p.route.lane_start_m[:-1] for p in paths])
+        by_lane = np.argsort(lane, kind="stable")
+        lane_ptr = np.searchsorted(lane[by_lane], np.arange(n_lanes + 1))
+        return cls(vehicle, lane, offset, by_lane, lane_ptr)
+
+
+def find_conflicts(
+    paths: Sequence[SegmentedPath],
+    ids: Sequence[str],
+    proximity: LaneProximity,
+    roadmap: Roadmap,
+) -> tuple[Conflict, ...]:
+    """The conflict zones between every pair of ``paths`` (vehicle ``ids`` in order).
+
+    Zones come sorted by vehicle pair (in the order of ``ids``) and then by segment.
+
+    Raises
+    ------
+    InfeasibleError
+        If a vehicle's goal lies on another vehicle's path (beyond that vehicle's start), or
+        two vehicles both start inside the same zone.
+    """
+    nv = len(paths)
+    if nv < 2:
+        return ()
+    occ = _Occurrences.of(paths, len(roadmap.lanes))
+    _check_goals(paths, ids, proximity, roadmap, occ)
+
+    # Join: occurrence × its lane's boxes × occurrences of the box's other lane.
+    box_cnt = np.diff(proximity.box_ptr)
+    occ_cnt = np.diff(occ.lane_ptr)
+    c1 = box_cnt[occ.lane]
+    oi = np.repeat(np.arange(occ.lane.size), c1)
+    box = proximity.box_ptr[occ.lane][oi] + _ranges(c1)
+    lb = proximity.box_b[box]
+    c2 = occ_cnt[lb]
+    row = np.repeat(np.arange(box.size), c2)
+    oj = occ.by_lane[occ.lane_ptr[lb][row] + _ranges(c2)]
+    oi, box = oi[row], box[row]
+    va, vb = occ.vehicle[oi], occ.vehicle[oj]
+    keep = va < vb  # each unordered pair once; lane-a boxes cover every near pair of points
+    oi, oj, box, va, vb = oi[keep], oj[keep], box[keep], va[keep], vb[keep]
+    if oi.size == 0:
+        return ()
+
+    # Boxes → inclusive segment ranges on both vehicles (one global sorted array of bounds).
+    lengths = np.array([p.path_length_m for p in paths])
+    nseg = np.array([p.n_segments for p in paths])
+    shift = np.concatenate(([0.0], np.cumsum(lengths + 1.0)))[:-1]
+    first_bound = np.concatenate(([0], np.cumsum(nseg + 1)))[:-1]
+    gbounds = np.concatenate([p.bounds_m + sh for p, sh in zip(paths, shift)])
+
+    def seg_range(v, off, lo, hi):
+        base = shift[v] + off
+        k0 = np.searchsorted(gbounds, base + lo, side="right") - 1 - first_bound[v]
+        k1 = np.searchsorted(gbounds, base + hi, side="left") - 1 - first_bound[v]
+        top = nseg[v] - 1
+        k0 = np.clip(k0, 0, top)
+        k1 = np.clip(k1, 0, top)
+        return k0, np.maximum(k1, k0)
+
+    ka0, ka1 = seg_range(va, occ.offset_m[oi], proximity.a0[box], proximity.a1[box])
+    kb0, kb1 = seg_range(vb, occ.offset_m[oj], proximity.b0[box], proximity.b1[box])
+    pair = va * nv + vb
+    big = int(nseg.max()) + 2
+    run_a, ext_a = _runs(pair, ka0, ka1, big)
+    run_b, ext_b = _runs(pair, kb0, kb1, big)
+    link = np.unique(run_a * (run_b.max() + 1) + run_b)
+    za, zb = link // (run_b.max() + 1), link % (run_b.max() + 1)
+    zpair = ext_a[0][za]
+    a_first, a_last = ext_a[1][za], ext_a[2][za]
+    b_first, b_last = ext_b[1][zb], ext_b[2][zb]
+    order = np.lexsort((b_first, a_first, zpair))
+    both = np.flatnonzero((a_first == 0) & (b_first == 0))
+    if both.size:
+        p = int(zpair[both[0]])
+        a, b = ids[p // nv], ids[p % nv]
+        raise InfeasibleError(
+            f"vehicles {a!r} and {b!r} both start inside the same conflict zone (segments "
+            f"{a_first[both[0]]}-{a_last[both[0]]} of {a!r}, {b_first[both[0]]}-"
+            f"{b_last[both[0]]} of {b!r}): neither can leave it first",
+            vehicles=(a, b),
+        )
+    return tuple(
+        Conflict((ids[p // nv], ids[p % nv]), ((int(f0), int(l0)), (int(f1), int(l1))))
+        for p, f0, l0, f1, l1 in zip(
+            zpair[order].tolist(), a_first[order].tolist(), a_last[order].tolist(),
+            b_first[order].tolist(), b_last[order].tolist())
+    )
+
+
+def _runs(pair, k0, k1, big):
+    """Maximal runs of the union of ranges ``[k0, k1]`` per pair (touching ranges join).
+
+    Returns the run of every range and the runs' ``(pair, first, last)``.
+    """
+    lo = pair.astype(np.int64) * big + k0
+    hi = pair.astype(np.int64) * big + k1
+    order = np.argsort(lo, kind="stable")
+    lo_s, hi_s = lo[order], hi[order]
+    reach = np.maximum.accumulate(hi_s)
+    new = np.ones(lo_s.size, dtype=bool)
+    new[1:] = lo_s[1:] > reach[:-1] + 1  # pair * big keeps different pairs apart
+    run_sorted = np.cumsum(new) - 1
+    run = np.empty_like(run_sorted)
+    run[order] = run_sorted
+    starts = np.flatnonzero(new)
+    first = lo_s[starts]
+    last = np.maximum.reduceat(hi_s, starts)
+    p = first // big
+    return run, (p, first - p * big, last - p * big)
+
+
+def _check_goals(paths, ids, proximity, roadmap, occ) -> None:
+    """Raise if a goal lies on another vehicle's path other than at that path's start."""
+    node_of = roadmap.node_index
+    goals = np.array([node_of[p.route.goal_node] for p in paths])
+    cnt = np.diff(proximity.node_ptr)[goals]
+    owner = np.repeat(np.arange(len(paths)), cnt)
+    nb = proximity.node_ptr[goals][owner] + _ranges(cnt)
+    lane = proximity.node_lane[nb]
+    c2 = np.diff(occ.lane_ptr)[lane]
+    row = np.repeat(np.arange(nb.size), c2)
+    o = occ.by_lane[occ.lane_ptr[lane][row] + _ranges(c2)]
+    owner, nb = owner[row], nb[row]
+    other = occ.vehicle[o]
+    keep = other != owner
+    if not np.any(keep):
+        return
+    owner, other, nb, o = owner[keep], other[keep], nb[keep], o[keep]
+    s0 = occ.offset_m[o] + proximity.node_s0[nb]
+    s1 = occ.offset_m[o] + proximity.node_s1[nb]
+    order = np.lexsort((s0, other, owner))
+    groups: dict[tuple[int, int], list[tuple[float, float]]] = {}
+    for g, v, lo, hi in zip(owner[order].tolist(), other[order].tolist(),
+                            s0[order].tolist(), s1[order].tolist()):
+        groups.setdefault((g, v), []).append((lo, hi))
+    tol = 1e-9
+    for (g, v), spans in groups.items():
+        reach = 0.0
+        for lo, hi in spans:  # sorted by start: a prefix of the path iff no gaps from 0
+            if lo > reach + tol:
+                raise InfeasibleError(
+                    f"the goal of vehicle {ids[g]!r} ({paths[g].route.goal!r}) lies on the path "
+                    f"of vehicle {ids[v]!r} (at about {lo:.1f} m along it): parked there, "
+                    f"{ids[g]!r} would block {ids[v]!r} forever",
+                    vehicles=(ids[g], ids[v]),
+                )
+            reach = max(reach, hi)
