@@ -167,7 +167,7 @@ def test_min_distance_on_an_explicit_grid_and_standing_vehicles():
 def test_min_distance_on_the_jam_matches_brute_force(jam):
     _, p = jam
     # Uncoordinated constant speeds, all different: footprints meet somewhere.
-    speeds = 0.5 + 0.03 * np.arange(p.n_vehicles)
+    speeds = 0.5 + 0.03 * np.random.default_rng(0).permutation(p.n_vehicles)
     fns = [lambda t, v=v, c=c: np.minimum(c * np.asarray(t, float), v.path_length_m)
            for v, c in zip(p.vehicles, speeds)]
     arrivals = [v.path_length_m / c for v, c in zip(p.vehicles, speeds)]

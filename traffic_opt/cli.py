@@ -126,7 +126,7 @@ def _cmd_demo(args) -> int:
     s = result.schedule
     print(f"step 1: {s.summary()}")
     print(f"step 2: smoother {result.smoother!r}, {1e3 * result.smooth_time_s:.2f} ms")
-    print(f"verified: {result.report.summary()}")
+    print(f"verified: {result.report.summary(limits=False)}")
     if "min_distance_m" in result.report.figures:
         print(f"  closest approach between footprints: "
               f"{result.report.figures['min_distance_m']:.3f} m")
@@ -149,8 +149,10 @@ def _cmd_demo(args) -> int:
     more = f" (+{problem.n_conflicts - 8} more)" if problem.n_conflicts > 8 else ""
     print(f"crossing order: {order}{more}")
     print(f"plan status: {result.status}")
-    for v in result.report.limit_violations:
-        print(f"  limit: {v.message}")
+    over = sorted({v.vehicle for v in result.report.limit_violations})
+    if over:
+        print(f"  {len(over)} of {problem.n_vehicles} vehicles exceed their a_max/j_max "
+              "(a minimum-time schedule is bang-bang; see issue 6 / `--smoother spline`)")
     if args.output:
         result.to_json(args.output, indent=1)
         print(f"wrote {args.output}")

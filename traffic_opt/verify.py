@@ -86,13 +86,18 @@ class Report:
     def __bool__(self) -> bool:
         return self.ok
 
-    def summary(self, max_lines: int = 20) -> str:
-        if not self.violations:
-            return f"valid ({len(self.checks)} checks: {', '.join(self.checks)})"
-        lines = [f"{len(self.violations)} violation(s):"]
-        lines += [f"  - {v.message}" for v in self.violations[:max_lines]]
-        if len(self.violations) > max_lines:
-            lines.append(f"  ... and {len(self.violations) - max_lines} more")
+    def summary(self, max_lines: int = 20, *, limits: bool = True) -> str:
+        """Human-readable findings; ``limits=False`` leaves out the limit exceedances."""
+        shown = self.violations if limits else self.safety_violations
+        if not shown:
+            text = f"valid ({len(self.checks)} checks: {', '.join(self.checks)})"
+            if not limits and not self.limits_ok:
+                text += f"; {len(self.limit_violations)} limit exceedance(s)"
+            return text
+        lines = [f"{len(shown)} violation(s):"]
+        lines += [f"  - {v.message}" for v in shown[:max_lines]]
+        if len(shown) > max_lines:
+            lines.append(f"  ... and {len(shown) - max_lines} more")
         return "\n".join(lines)
 
 
