@@ -127,9 +127,31 @@ def speed_ratio(a_max_mps2: float, v_max_mps: np.ndarray, length_m: np.ndarray) 
         return np.where(q > 0, 1.0 / np.sqrt(q), np.inf)
 
 
-def _min_travel_time(distance_m: np.ndarray, v0_mps: float, a_mps2: float) -> np.ndarray:
-    """Shortest time to cover ``distance_m`` from speed v0 with acceleration at most a."""
-    return (np.sqrt(v0_mps**2 + 2.0 * a_mps2 * distance_m) - v0_mps) / a_mps2
+# Likewise for jerk: rest to rest over D in time T, min-jerk starts with |j| = 60 D/T³, the
+# time-optimal jerk-limited (bang-bang jerk) profile needs 32 D/T³.
+MIN_JERK_JERK_SHARE = 32.0 / 60.0
+
+
+def _min_travel_time(
+    distance_m: np.ndarray, v0_mps: float, a_mps2: float, j_mps3: float | None = None
+) -> np.ndarray:
+    """Shortest time to cover ``distance_m`` from speed v0 with acceleration at most a.
+
+    With a jerk limit ``j`` and a start from rest (v0 = 0, a0 = 0) the acceleration can only
+    grow as ``j t`` up to ``a``: s(t) = j t³/6 for t ≤ a/j, then a t²/2 − a² t/(2j) + a³/(6j²);
+    the time is the inverse of that (v_max is enforced separately by the bounds on x).
+    """
+    d = np.asarray(distance_m, dtype=float)
+    t_acc = (np.sqrt(v0_mps**2 + 2.0 * a_mps2 * d) - v0_mps) / a_mps2
+    if j_mps3 is None or v0_mps != 0.0:
+        return t_acc
+    a, j = a_mps2, j_mps3
+    t1 = a / j
+    s1 = j * t1**3 / 6.0
+    c = a**3 / (6.0 * j**2) - d
+    t_late = (a**2 / (2.0 * j) + np.sqrt(np.maximum(a**4 / (4.0 * j**2) - 2.0 * a * c, 0.0))) / a
+    t_jerk = np.where(d <= s1, np.cbrt(6.0 * d / j), t_late)
+    return np.maximum(t_acc, t_jerk)
 
 
 def kinematic_constraints(
@@ -168,9 +190,13 @@ def kinematic_constraints(
         rhs += [0.0] * m
         r += m
         a = MIN_JERK_ACCEL_SHARE * a_max
+        jm = getattr(v, "j_max_mps3", None)
+        jerk = None if jm is None else MIN_JERK_JERK_SHARE * jm
         s = v.segment_start_m
         # Start: Σ_{j≤k} ℓ_j x_j ≥ t_min(S_{k+1}); only rows that bind beyond v_max.
-        t_start = _min_travel_time(s[1:], v.v0_mps, a)
+        t_start = _min_travel_time(
+            s[1:], v.v0_mps, a, jerk if v.a0_mps2 == 0.0 else None
+        )
         free_start = np.cumsum(v.length_m / v.v_max_mps)
         for k in np.flatnonzero(t_start > free_start + 1e-12):
             rows += [r] * (k + 1)
@@ -179,7 +205,7 @@ def kinematic_constraints(
             rhs.append(-float(t_start[k]))
             r += 1
         # End: Σ_{j≥k} ℓ_j x_j ≥ t_min(S_n − S_k) from rest (time reversal of a stop).
-        t_end = _min_travel_time(s[-1] - s[:-1], 0.0, a)
+        t_end = _min_travel_time(s[-1] - s[:-1], 0.0, a, jerk)
         free_end = np.cumsum((v.length_m / v.v_max_mps)[::-1])[::-1]
         for k in np.flatnonzero(t_end > free_end + 1e-12):
             rows += [r] * (n - k)

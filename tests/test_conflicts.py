@@ -130,7 +130,7 @@ def test_head_on_corridor_forms_one_zone():
     ]
     p = _problem(nodes, lanes, [("A", "a0", "a3"), ("B", "b0", "b3")])
     assert len(p.conflicts) == 1
-    (fa, la), (fb, lb) = p.conflicts[0].segments
+    (fa, la), (_fb, _lb) = p.conflicts[0].segments
     seg_a = p.vehicles[0].length_m[0]
     assert fa * seg_a <= 10 - CLEAR + 0.5 and (la + 1) * seg_a >= 30  # the whole corridor
     truth = _cells(p, "A", "B", CLEAR)
@@ -162,14 +162,14 @@ def test_start_on_another_path_is_a_zone_from_segment_zero():
     p = _problem(nodes, [("c01", "c0", "c1"), ("c12", "c1", "c2"), ("st", "s", "t")],
                  [("A", "c0", "c2"), ("B", "s", "t")])
     assert len(p.conflicts) == 1
-    (fa, la), (fb, lb) = p.conflicts[0].segments
+    (fa, _la), (fb, _lb) = p.conflicts[0].segments
     assert fb == 0 and fa > 0
     _check_against_brute_force(p)
 
 
 def test_goal_on_another_path_is_infeasible():
     nodes = CORRIDOR + [("s", 10, 11, S), ("t", 10, 1.0, S)]
-    with pytest.raises(InfeasibleError, match="goal of vehicle 'B'.*path of vehicle 'A'") as err:
+    with pytest.raises(InfeasibleError, match=r"goal of vehicle 'B'.*path of vehicle 'A'") as err:
         _problem(nodes, [("c01", "c0", "c1"), ("c12", "c1", "c2"), ("st", "s", "t")],
                  [("A", "c0", "c2"), ("B", "s", "t")])
     assert err.value.vehicles == ("B", "A")

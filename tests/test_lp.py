@@ -88,8 +88,11 @@ def test_both_inside_a_zone_is_infeasible():
         to.solve(p, "lp")
 
 
-def test_forced_cycle_is_reported():
-    # a is inside zone 0 (goes before b), b inside zone 1 (before c), c inside zone 2 (before a)
+def test_forced_cycle_is_kept_per_zone_and_the_lp_decides():
+    # a stands in zone 0 (before b), b in zone 1 (before c), c in zone 2 (before a): a cycle
+    # between vehicles, yet each zone's order can be honoured (everyone leaves its start
+    # zone before the others arrive). The heuristic keeps the forced orders, the LP solves
+    # it, and only the vehicle-level constructive schedule reports the cycle.
     p = to.Problem(
         (veh("a"), veh("b"), veh("c")),
         (
@@ -98,8 +101,13 @@ def test_forced_cycle_is_reported():
             to.Conflict(("c", "a"), ((0, 1), (5, 6))),
         ),
     )
+    order = heuristic_order(p)
+    assert [p.vehicle_ids[i] for i in order] == ["a", "b", "c"]
+    s = to.solve(p, "lp")
+    assert to.verify(p, s).ok
+    assert s.mean_travel_time_s == pytest.approx(10.0, rel=1e-9)  # nobody has to wait
     with pytest.raises(to.InfeasibleError, match="precedence cycle") as info:
-        heuristic_order(p)
+        constructive_speeds(p, order)
     assert set(info.value.vehicles) == {"a", "b", "c"}
 
 

@@ -50,10 +50,10 @@ def test_lane_hits_end_poses_and_integrates_to_its_length(shape, pa, pb):
     assert abs((th[1] - b.theta_rad + math.pi) % (2 * math.pi) - math.pi) < 1e-9
     # Quadrature of the heading over the stated lengths lands on the end pose, piece by
     # piece, and the pieces join: the lengths are right.
-    px, py, pth = a.x_m, a.y_m, a.theta_rad
+    px, py, _pth = a.x_m, a.y_m, a.theta_rad
     for x0, y0, th0, k0, dk, ln in lane.pieces:
         assert math.hypot(x0 - px, y0 - py) < 1e-8
-        px, py, pth = _integrate_piece(x0, y0, th0, k0, dk, ln)
+        px, py, _pth = _integrate_piece(x0, y0, th0, k0, dk, ln)
     assert math.hypot(px - b.x_m, py - b.y_m) < 1e-8
     # The polyline length converges to the arc length from below.
     s = np.linspace(0.0, lane.length_m, 20001)
@@ -161,7 +161,7 @@ def test_map_validation_errors_name_the_field(edit, path, words):
 
 
 def test_limit_error_names_the_lane():
-    with pytest.raises(ProblemError, match="lane 'turn' turns with radius 1.809 m"):
+    with pytest.raises(ProblemError, match=r"lane 'turn' turns with radius 1\.809 m"):
         roadmap_from_spec(
             [("a", 0, 0, 0), ("b", 2.5, 2.5, math.pi / 2)], [("turn", "a", "b", "g2")],
             min_turn_radius_m=2.0,

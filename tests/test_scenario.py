@@ -52,7 +52,7 @@ def test_jam_problem_fields(jam):
     assert p.geometry.footprint_radius_m == 0.6
     # Paths start and end at their places.
     rm = sc.roadmap
-    for (vid, start, goal), v in zip(sc.vehicles, p.vehicles):
+    for vid, start, goal in sc.vehicles:
         g = p.geometry.paths[vid]
         np.testing.assert_allclose([g.x_m[0], g.y_m[0]], rm.position(start), atol=1e-9)
         np.testing.assert_allclose([g.x_m[-1], g.y_m[-1]], rm.position(goal), atol=1e-9)
@@ -145,8 +145,8 @@ def test_min_distance_is_certified(delay):
     assert res.sampled_m - res.distance_m <= 0.01 + 1e-12
     assert res.vehicles == ("A", "B")
     assert res.time_s == pytest.approx(10.5 + (delay - 0.5) / 2, abs=0.05)
-    by_id = min_footprint_distance(p, dict(zip("AB", fns)), arrival_times_s=dict(zip("AB", arrivals)),
-                                   speed_bound_mps=1.0)
+    by_id = min_footprint_distance(p, dict(zip("AB", fns)), speed_bound_mps=1.0,
+                                   arrival_times_s=dict(zip("AB", arrivals)))
     assert by_id.distance_m == pytest.approx(res.distance_m, abs=0.01)
 
 

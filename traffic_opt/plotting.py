@@ -46,7 +46,7 @@ def plot_map(roadmap, ax=None, *, show_locations: bool = True, arrows: bool = Fa
                                           zorder=1))
     straight, curved = [], []
     for k, lane in enumerate(rm.lanes):
-        s, xy = rm.lane_polyline(k, 1e-2)
+        _s, xy = rm.lane_polyline(k, 1e-2)
         (straight if lane.is_straight else curved).append(xy)
         if arrows:
             x, y, th, _ = lane.evaluate(lane.length_m / 2)

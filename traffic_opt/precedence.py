@@ -12,8 +12,6 @@ O(1) and each new edge O(V²) vectorised.
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 
 from .errors import InfeasibleError
@@ -33,8 +31,14 @@ def heuristic_order(problem: Problem) -> np.ndarray:
     Raises
     ------
     InfeasibleError
-        If two vehicles both start inside the same zone, or the "already inside" rule forces
-        a precedence cycle (the message lists the cycle of vehicles and zones).
+        If two vehicles both start inside the same zone.
+
+    Notes
+    -----
+    The "already inside" rule is applied per zone even where it contradicts the graph
+    (vehicles standing in each other's zones); such an edge is not added, so the graph stays
+    acyclic, but the order is then no longer a vehicle-level DAG and the constructive
+    schedule of Theorem 1 does not apply to it (the LP still decides feasibility).
     """
     C = problem.n_conflicts
     V = problem.n_vehicles
@@ -62,7 +66,6 @@ def heuristic_order(problem: Problem) -> np.ndarray:
             conflicts=(c,),
         )
     reach = np.zeros((V, V), dtype=bool)
-    edge_conflict: dict[tuple[int, int], int] = {}
     forced = np.flatnonzero(inside.any(axis=1))
     rest = np.setdiff1d(np.arange(C), forced)
     rest = rest[np.lexsort((rest, entry[rest].min(axis=1)))]
@@ -72,7 +75,11 @@ def heuristic_order(problem: Problem) -> np.ndarray:
             win = a if inside[c, 0] else b
             lose = b if win == a else a
             if reach[lose, win]:
-                raise _cycle_error(problem, edge_conflict, lose, win, c)
+                # Two vehicles each standing in the other's zone: the order is forced per
+                # zone, and a per-zone order need not be a vehicle DAG to be feasible (the
+                # LP decides). Keep the graph acyclic by not adding this edge.
+                first[c] = win
+                continue
         elif reach[a, b]:
             win, lose = a, b
         elif reach[b, a]:
@@ -82,7 +89,6 @@ def heuristic_order(problem: Problem) -> np.ndarray:
             key_b = (entry[c, 1], seg_start[c, 1], b)
             win, lose = (a, b) if key_a <= key_b else (b, a)
         first[c] = win
-        edge_conflict.setdefault((win, lose), int(c))
         if not reach[win, lose]:
             anc = reach[:, win].copy()
             anc[win] = True
@@ -90,30 +96,6 @@ def heuristic_order(problem: Problem) -> np.ndarray:
             desc[lose] = True
             reach |= np.logical_and.outer(anc, desc)
     return first
-
-
-def _cycle_error(problem, edge_conflict, src, dst, closing_conflict) -> InfeasibleError:
-    """The precedence cycle src ⇝ dst plus the forced edge dst → src, in words."""
-    import networkx as nx
-
-    g = nx.DiGraph()
-    for (u, w), c in edge_conflict.items():
-        g.add_edge(u, w, conflict=c)
-    path = nx.shortest_path(g, src, dst)
-    ids = problem.vehicle_ids
-    steps = []
-    zones = []
-    for u, w in itertools.pairwise(path):
-        c = g.edges[u, w]["conflict"]
-        zones.append(c)
-        steps.append(f"{ids[u]!r} before {ids[w]!r} (zone {c})")
-    steps.append(f"{ids[dst]!r} before {ids[src]!r} (zone {closing_conflict}, already inside)")
-    zones.append(int(closing_conflict))
-    return InfeasibleError(
-        "precedence cycle: " + " → ".join(steps),
-        vehicles=[ids[v] for v in path],
-        conflicts=zones,
-    )
 
 
 def vehicle_order_graph(problem: Problem, order_first: np.ndarray):

@@ -46,7 +46,16 @@ MAP_FORMAT = "traffic_opt.map/1"
 SHAPES = ("g1", "g2")
 _POSE_TOL_M = 1e-9
 
-__all__ = ["MAP_FORMAT", "Lane", "LaneSamples", "Node", "Roadmap", "load_roadmap", "roadmap_from_spec"]
+__all__ = [
+    "MAP_FORMAT",
+    "FlatTable",
+    "Lane",
+    "LaneSamples",
+    "Node",
+    "Roadmap",
+    "load_roadmap",
+    "roadmap_from_spec",
+]
 
 
 @dataclass(frozen=True)
@@ -374,16 +383,34 @@ class Roadmap:
 
     def lane_polyline(self, k: int, tolerance_m: float) -> tuple[np.ndarray, np.ndarray]:
         """``(s, xy)`` of lane ``k`` as a polyline within ``tolerance_m`` (cached)."""
-        key = ("polyline", float(tolerance_m))
-        cache = self._cache.setdefault(key, {})
-        if k not in cache:
-            s = self.lanes[k].polyline_s(tolerance_m)
-            x, y, _, _ = self.lanes[k].evaluate(s)
-            xy = np.stack([x, y], axis=1)
-            s.setflags(write=False)
-            xy.setflags(write=False)
-            cache[k] = (s, xy)
-        return cache[k]
+        flat = self.polylines(tolerance_m)
+        sl = slice(flat.ptr[k], flat.ptr[k + 1])
+        return flat.s_m[sl], flat.xy_m[sl]
+
+    def polylines(self, tolerance_m: float) -> FlatTable:
+        """All lanes as polylines within ``tolerance_m``, concatenated (cached)."""
+        key = ("polylines", float(tolerance_m))
+        if key not in self._cache:
+            s_parts, xy_parts = [], []
+            for lane in self.lanes:
+                s = lane.polyline_s(tolerance_m)
+                x, y, _, _ = lane.evaluate(s)
+                s_parts.append(s)
+                xy_parts.append(np.stack([x, y], axis=1))
+            self._cache[key] = FlatTable.of(s_parts, s_m=s_parts, xy_m=xy_parts)
+        return self._cache[key]
+
+    @property
+    def pieces(self) -> FlatTable:
+        """All clothoid pieces, concatenated: ``s0_m``/``s1_m`` (along the lane), ``k0``, ``dk``."""
+        if "pieces" not in self._cache:
+            p0 = [ln.piece_start_m[:-1] for ln in self.lanes]
+            self._cache["pieces"] = FlatTable.of(
+                p0, s0_m=p0, s1_m=[ln.piece_start_m[1:] for ln in self.lanes],
+                k0=[ln.pieces[:, 3] for ln in self.lanes],
+                dk=[ln.pieces[:, 4] for ln in self.lanes],
+            )
+        return self._cache["pieces"]
 
     def __repr__(self) -> str:
         return (f"Roadmap({len(self.nodes)} nodes, {len(self.lanes)} lanes, "
@@ -428,6 +455,30 @@ def _lane_end_pose(lane: Lane) -> np.ndarray:
 def load_roadmap(path: str | os.PathLike) -> Roadmap:
     """Load a roadmap from a ``traffic_opt.map/1`` JSON file."""
     return Roadmap.from_json(Path(path))
+
+
+class FlatTable:
+    """Per-lane arrays concatenated over lanes: lane ``k`` owns rows ``ptr[k]:ptr[k+1]``."""
+
+    def __init__(self, ptr: np.ndarray, **columns: np.ndarray):
+        self.ptr = ptr
+        for name, arr in columns.items():
+            arr.setflags(write=False)
+            setattr(self, name, arr)
+        ptr.setflags(write=False)
+
+    @classmethod
+    def of(cls, lengths_from, **parts) -> FlatTable:
+        counts = np.array([len(x) for x in lengths_from], dtype=int)
+        ptr = np.concatenate(([0], np.cumsum(counts)))
+        return cls(ptr, **{k: np.concatenate(v) for k, v in parts.items()})
+
+    def rows(self, lanes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Row indices of the given lanes in order, and the position in ``lanes`` of each."""
+        counts = self.ptr[lanes + 1] - self.ptr[lanes]
+        owner = np.repeat(np.arange(lanes.size), counts)
+        starts = np.cumsum(counts) - counts
+        return self.ptr[lanes][owner] + np.arange(owner.size) - starts[owner], owner
 
 
 @dataclass(frozen=True, eq=False)
@@ -488,7 +539,8 @@ def _roadmap_from_dict(doc: Mapping) -> Roadmap:
             raise ProblemError(f"duplicate node id {nid!r} (also nodes[{index[nid]}])",
                                f"{where}.id")
         index[nid] = i
-        nodes.append(Node(nid, *(field_of(nd, key, where, "number") for key in ("x", "y", "theta"))))
+        pose = (field_of(nd, key, where, "number") for key in ("x", "y", "theta"))
+        nodes.append(Node(nid, *pose))
     lanes: list[Lane] = []
     seen: dict[str, int] = {}
     for k, ld in enumerate(field_of(doc, "lanes", "", "list")):

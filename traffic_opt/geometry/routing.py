@@ -10,6 +10,7 @@ length for the problem's geometry block.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Collection
 from dataclasses import dataclass
@@ -131,7 +132,7 @@ def shortest_route(
         raise ProblemError(
             f"goal {goal!r} cannot be reached from {start!r} along the lanes{extra}", "goal"
         ) from None
-    lanes = [g.edges[u, v]["lane"] for u, v in zip(path[:-1], path[1:])]
+    lanes = [g.edges[u, v]["lane"] for u, v in itertools.pairwise(path)]
     return Route.from_lanes(roadmap, [k for k in lanes if k >= 0], start, goal)
 
 
@@ -211,15 +212,10 @@ def segment_route(
 
     # Exact max |κ| per segment: κ is linear on each clothoid piece, so on the overlap of a
     # piece and a segment it peaks at one of the overlap's two ends.
-    p_s0, p_s1, p_k0, p_dk = [], [], [], []
-    for lane_k, off in zip(route.lanes, route.lane_start_m[:-1]):
-        lane = roadmap.lanes[lane_k]
-        p_s0.append(off + lane.piece_start_m[:-1])
-        p_s1.append(off + lane.piece_start_m[1:])
-        p_k0.append(lane.pieces[:, 3])
-        p_dk.append(lane.pieces[:, 4])
-    s0, s1 = np.concatenate(p_s0), np.concatenate(p_s1)
-    k0, dk = np.concatenate(p_k0), np.concatenate(p_dk)
+    pt = roadmap.pieces
+    rows, owner = pt.rows(route.lanes)
+    off = route.lane_start_m[owner]
+    s0, s1, k0, dk = off + pt.s0_m[rows], off + pt.s1_m[rows], pt.k0[rows], pt.dk[rows]
     keep = s1 > s0
     s0, s1, k0, dk = s0[keep], s1[keep], k0[keep], dk[keep]
     first = np.clip(np.searchsorted(bounds, s0, side="right") - 1, 0, n - 1)
@@ -244,14 +240,15 @@ def segment_route(
 
     # Polyline: per-lane polylines joined end to end (a lane's first point is the previous
     # lane's last one, so it is dropped).
-    s_parts, xy_parts = [], []
-    for j, (lane_k, off) in enumerate(zip(route.lanes, route.lane_start_m[:-1])):
-        s, xy = roadmap.lane_polyline(int(lane_k), geometry_tolerance_m)
-        cut = 0 if j == 0 else 1
-        s_parts.append(off + s[cut:])
-        xy_parts.append(xy[cut:])
-    s_all = np.concatenate(s_parts)
-    xy = np.concatenate(xy_parts)
+    poly = roadmap.polylines(geometry_tolerance_m)
+    rows, owner = poly.rows(route.lanes)
+    first_row = np.ones(rows.size, dtype=bool)
+    first_row[1:] = owner[1:] != owner[:-1]
+    keep = ~first_row
+    keep[0] = True
+    rows, owner = rows[keep], owner[keep]
+    s_all = route.lane_start_m[owner] + poly.s_m[rows]
+    xy = poly.xy_m[rows]
     s_all[-1] = bounds[-1]
     ok = np.concatenate(([True], np.diff(s_all) > 0))  # drop zero-length steps, if any
     s_all, xy = s_all[ok], xy[ok]

@@ -199,8 +199,11 @@ class Scenario:
             If the task set is not well formed (a goal on another vehicle's path, two
             vehicles starting in the same zone).
         """
+        return self.assemble(self.conflicts())
+
+    def assemble(self, conflicts) -> Problem:
+        """The problem from the (cached) paths and the given conflict zones."""
         paths = self.paths
-        conflicts = self.conflicts()
         rel = self.release_times_s or (0.0,) * len(paths)
         vehicles = tuple(
             Vehicle(vid, p.length_m, p.v_min_mps, p.v_max_mps, release_time_s=t,
@@ -258,20 +261,36 @@ def _count(n_agvs, name: str = "n_agvs") -> int:
     return int(n_agvs)
 
 
-def warehouse_jam(n_agvs: int = 30, **params) -> Scenario:
+def warehouse_jam(n_agvs: int = 30, *, shift: int | None = None, group: int | None = None,
+                  **params) -> Scenario:
     """The paper's stress scenario: one vehicle per aisle, each to a distinct endpoint.
 
     Vehicle ``i`` starts at the south slot of its aisle and goes to the north slot of the
-    aisle half the fleet away (``σ(i) = i + n/2 mod n``). Every aisle's north slot is some
-    vehicle's goal, so no vehicle may drive north through an aisle (it would pass a goal):
-    all leave south, share the south corridor, a connector and the north corridor, and enter
-    their goal aisle from the north. This maximises merges, shared corridor stretches and
-    crossings at the aisle ends; no goal lies on another path (the task set is well formed).
+    aisle ``shift`` places on (``σ(i) = i + shift mod n``; default ``n // 2``, half the fleet
+    away). Every aisle's north slot is some vehicle's goal, so no vehicle may drive north
+    through a foreign aisle: all leave south onto the south corridor, where half drive east
+    and half west (merging, sharing the corridor, crossing at the aisle ends), and enter
+    their goal aisle from the south, head-on against the aisle's own vehicle, which starts
+    in that zone and leaves first. No goal lies on another path (a well-formed task set).
+
+    With ``group = G`` the fleet is cut into consecutive groups of ``G`` vehicles and the
+    shift applies within each group (default ``shift = G // 2``): ``warehouse_jam(300,
+    group=30)`` is ten copies of the paper's jam side by side on a 300-aisle warehouse (their
+    paths stay within their own 30 aisles, so the copies do not share zones).
 
     ``params`` are warehouse parameters (``n_aisles`` defaults to ``max(30, n_agvs)``) and
     scenario parameters.
     """
     n = _count(n_agvs)
+    g = n if group is None else _count(group, "group")
+    if n % g:
+        raise ProblemError(f"must divide n_agvs = {n}, got {g}", "group")
+    if shift is None:
+        shift = g // 2
+    if isinstance(shift, bool) or not isinstance(shift, (int, np.integer)) or \
+            not (g == 1 or 0 < shift % g):
+        raise ProblemError(f"expected an integer that is not a multiple of the group size "
+                           f"{g}, got {shift!r}", "shift")
     wh, sc, _ = _split(params)
     wh.setdefault("n_aisles", max(30, n))
     wh.setdefault("end_connectors", True)
@@ -287,11 +306,13 @@ def warehouse_jam(n_agvs: int = 30, **params) -> Scenario:
     aisles = np.round(np.linspace(0, p.n_aisles - 1, n)).astype(int) if n > 1 else np.array([0])
     top = p.locations_per_aisle - 1
     vehicles = [
-        (f"agv{i}", w.slot(int(aisles[i]), 0), w.slot(int(aisles[(i + n // 2) % n]), top))
+        (f"agv{i}", w.slot(int(aisles[i]), 0),
+         w.slot(int(aisles[i - i % g + (i % g + shift) % g]), top))
         for i in range(n)
     ]
-    if n == 1:
-        vehicles = [("agv0", w.slot(0, 0), w.slot(0, top))]
+    if g == 1:  # a lone vehicle per group drives to the north slot of its own aisle
+        vehicles = [(f"agv{i}", w.slot(int(a), 0), w.slot(int(a), top))
+                    for i, a in enumerate(aisles)]
     return Scenario(w, tuple(vehicles), **sc)
 
 

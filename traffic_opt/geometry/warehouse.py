@@ -29,6 +29,7 @@ Locations: ``a{i}.{k}`` (aisle ``i``, slot ``k`` from the south end; a node per 
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import asdict, dataclass, fields
 from functools import lru_cache
@@ -183,7 +184,7 @@ def _build(p: WarehouseParams) -> Warehouse:
         north.append(b.node(f"{a}.N^", x, L, _N))
         south.append(b.node(f"{a}.Sv", x, 0.0, _S))
         for chain in (north, south):
-            for u, v in zip(chain[:-1], chain[1:]):
+            for u, v in itertools.pairwise(chain):
                 b.lane(u, v)
         b.stub(north[-1], south[0], (x, L), (0.0, 1.0), [("top.E", c), ("top.W", c + sp)])
         b.stub(south[-1], north[0], (x, 0.0), (0.0, -1.0), [("bot.W", c), ("bot.E", c + sp)])
@@ -306,5 +307,5 @@ class _Builder:
             del coord
             sign = 1.0 if math.cos(heading) + math.sin(heading) > 0 else -1.0
             order = sorted(stations, key=lambda t: sign * t)
-            for t0, t1 in zip(order[:-1], order[1:]):
+            for t0, t1 in itertools.pairwise(order):
                 self.lane(stations[t0], stations[t1])

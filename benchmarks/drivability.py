@@ -1,0 +1,164 @@
+"""Drivability benchmark (issue 6): ``python -m benchmarks.drivability``.
+
+On the 30-AGV warehouse jam and on random 30-AGV warehouse scenarios, for every
+formulation × smoother, prints
+
+* the mean travel time and its change against the one-stage ``lp`` (same scenario),
+* the share of vehicles whose plan exceeds its a_max (exact peak, relative tolerance 1e-6),
+* the peak |a| and |j| over the fleet, and the fleet's total ∫ j² (m²/s⁵),
+* medians of the wall-clock times of Step 1, Step 2 and the whole cycle (``plan()``,
+  including both verifications), after one warm-up run.
+
+Formulations compared: the one-stage LP, the lexicographic LP (stage 2 minimises the total
+variation of the inverse speeds within (1 + ε)·T*), the LP with the kinematic rows (with and
+without stage 2), and ``nlp`` (speed-jump penalty, IPOPT, fixed heuristic order).
+
+A scenario whose crossing order the heuristic cannot make feasible is listed as such and
+skipped (it says nothing about drivability). ``--quick`` runs one random scenario and two
+repeats.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+import traffic_opt as to
+from traffic_opt.errors import InfeasibleError
+
+from ._timing import machine
+
+A_RTOL = 1e-6
+
+FORMULATIONS = {
+    "lp": ("lp", {}),
+    "lp lex": ("lp", {"lexicographic": True}),
+    "lp kin": ("lp", {"kinematic": True}),
+    "lp kin+lex": ("lp", {"kinematic": True, "lexicographic": True}),
+    "nlp w=1": ("nlp", {"weight": 1.0}),
+}
+SMOOTHERS = ("paper", "spline")
+
+
+def scenarios(n_agvs: int, n_random: int, max_seed: int = 20):
+    """``(name, problem)`` pairs: the jam, then the first ``n_random`` feasible random seeds."""
+    from traffic_opt.geometry import make_scenario
+
+    out, skipped = [], []
+    try:
+        p = make_scenario("jam", n_agvs=n_agvs).to_problem()
+        to.solve(p, "lp", fallback=True)
+        out.append((f"jam-{n_agvs}", p))
+    except InfeasibleError as exc:
+        skipped.append((f"jam-{n_agvs}", str(exc).split(".")[0]))
+    seed = 0
+    while sum(name.startswith("random") for name, _ in out) < n_random and seed < max_seed:
+        name = f"random-{n_agvs} s{seed}"
+        try:
+            p = make_scenario("random", n_agvs=n_agvs, seed=seed).to_problem()
+            to.solve(p, "lp")
+            out.append((name, p))
+        except (InfeasibleError, to.ProblemError) as exc:
+            skipped.append((name, str(exc).split(".")[0]))
+        seed += 1
+    return out, skipped
+
+
+def figures(plan) -> dict:
+    over, pa, pj, jj = 0, 0.0, 0.0, 0.0
+    for veh, tr in zip(plan.problem.vehicles, plan.trajectories):
+        a = tr.peak_abs(2)
+        pa, pj, jj = max(pa, a), max(pj, tr.peak_abs(3)), jj + tr.jerk_cost()
+        if veh.a_max_mps2 is not None and a > veh.a_max_mps2 * (1 + A_RTOL):
+            over += 1
+    return {
+        "T": plan.schedule.mean_travel_time_s,
+        "over": over / plan.problem.n_vehicles,
+        "peak_a": pa,
+        "peak_j": pj,
+        "jerk": jj,
+    }
+
+
+def run_one(problem, form, fopts, smoother, repeats):
+    def once():
+        t0 = time.perf_counter()
+        sched = to.solve(problem, form, **fopts)
+        t1 = time.perf_counter()
+        pl = to.smooth(sched, smoother)
+        t2 = time.perf_counter()
+        return pl, t1 - t0, t2 - t1, t2 - t0
+
+    once()  # warm-up
+    runs = [once() for _ in range(repeats)]
+    fig = figures(runs[-1][0])
+    fig["status"] = runs[-1][0].schedule.status.value
+    for j, key in ((1, "step1"), (2, "step2"), (3, "cycle")):
+        fig[key] = statistics.median(r[j] for r in runs)
+    return fig
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.drivability")
+    ap.add_argument("--agvs", type=int, default=30)
+    ap.add_argument("--random", type=int, default=3, help="number of random scenarios")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--only", nargs="*", default=None, help="formulation labels to run")
+    ns = ap.parse_args(argv)
+    if ns.quick:
+        ns.random, ns.repeats = 1, 2
+    print(machine())
+    scen, skipped = scenarios(ns.agvs, ns.random)
+    for name, why in skipped:
+        print(f"skipped {name}: {why}")
+    labels = ns.only or list(FORMULATIONS)
+    head = (
+        f"{'scenario':<16} {'formulation':<11} {'smoother':<7} {'T mean s':>9} {'ΔT %':>6} "
+        f"{'>a_max':>7} {'peak|a|':>8} {'peak|j|':>8} {'∫j² fleet':>10} "
+        f"{'step1 ms':>9} {'step2 ms':>9} {'cycle ms':>9}"
+    )
+    print(head)
+    print("-" * len(head))
+    summary: dict[tuple[str, str], list[dict]] = {}
+    for name, problem in scen:
+        t_ref = None
+        for label in labels:
+            form, fopts = FORMULATIONS[label]
+            for smoother in SMOOTHERS:
+                try:
+                    f = run_one(problem, form, fopts, smoother, ns.repeats)
+                except Exception as exc:  # report, do not hide
+                    print(f"{name:<16} {label:<11} {smoother:<7} failed: {exc}"[:150])
+                    continue
+                if t_ref is None and label == "lp":
+                    t_ref = f["T"]
+                dt = 100 * (f["T"] / t_ref - 1) if t_ref else float("nan")
+                f["dT"] = dt
+                summary.setdefault((label, smoother), []).append(f)
+                print(
+                    f"{name:<16} {label:<11} {smoother:<7} {f['T']:9.2f} {dt:6.2f} "
+                    f"{100 * f['over']:6.0f}% {f['peak_a']:8.2f} {f['peak_j']:8.2f} "
+                    f"{f['jerk']:10.3g} {1e3 * f['step1']:9.1f} {1e3 * f['step2']:9.1f} "
+                    f"{1e3 * f['cycle']:9.1f}"
+                )
+    if len(scen) > 1:
+        print("\nmedians over the scenarios")
+        print(head)
+        for (label, smoother), fs in summary.items():
+            med = {k: float(np.median([f[k] for f in fs]))
+                   for k in ("T", "dT", "over", "peak_a", "peak_j", "jerk", "step1", "step2",
+                             "cycle")}
+            print(
+                f"{'(median)':<16} {label:<11} {smoother:<7} {med['T']:9.2f} {med['dT']:6.2f} "
+                f"{100 * med['over']:6.0f}% {med['peak_a']:8.2f} {med['peak_j']:8.2f} "
+                f"{med['jerk']:10.3g} {1e3 * med['step1']:9.1f} {1e3 * med['step2']:9.1f} "
+                f"{1e3 * med['cycle']:9.1f}"
+            )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,123 @@
+"""Issue 6: drivable plans (a_max) from the lexicographic / kinematic LP and the spline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import traffic_opt as to
+from traffic_opt import Conflict, Plan, Problem, Vehicle
+from traffic_opt.smoothing.trajectory import Trajectory
+
+A_MAX = 1.0
+
+
+def graded_crossing(a_max=A_MAX, j_max=None) -> Problem:
+    """Two vehicles meet at the same zone at the same time; v_max is graded near both ends
+    so that starting from / stopping at rest is drivable and only the wait matters."""
+    vmax = np.array([0.4, 0.7, 1.0, 1.2] + [1.5] * 12 + [1.2, 1.0, 0.7, 0.4])
+    n = vmax.size
+    vehicles = tuple(
+        Vehicle(vid, length_m=np.ones(n), v_min_mps=np.full(n, 0.05), v_max_mps=vmax,
+                a_max_mps2=a_max, j_max_mps3=j_max)
+        for vid in ("a", "b")
+    )
+    return Problem(vehicles, (Conflict(("a", "b"), ((8, 10), (8, 10))),))
+
+
+def jump_accel(schedule) -> float:
+    """Largest |v_k² − v_{k+1}²| / (2 ℓ) at an interior boundary (the least acceleration
+    any trajectory needs to change speed across it within about one segment)."""
+    p = schedule.problem
+    v, ell = schedule.speed_mps, p.length_m
+    same = np.flatnonzero(p.segment_vehicle[1:] == p.segment_vehicle[:-1])
+    return float(np.max(np.abs(v[same] ** 2 - v[same + 1] ** 2)
+                        / (2 * np.minimum(ell[same], ell[same + 1]))))
+
+
+def test_one_stage_lp_jump_breaks_a_max_lexicographic_does_not():
+    p = graded_crossing()
+    one = to.solve(p, "lp")
+    lex = to.solve(p, "lp", lexicographic=True)
+    # the one-stage LP puts the whole wait into one slow segment between full-speed ones
+    assert jump_accel(one) > A_MAX
+    assert jump_accel(lex) < 0.8 * A_MAX
+    plan_one = to.smooth(one, "spline")
+    plan_lex = to.smooth(lex, "spline")
+    assert plan_one.status == "limits_exceeded"
+    assert any(v.kind == "limit_a" for v in plan_one.report.limit_violations)
+    assert plan_lex.report.limits_ok and plan_lex.status == "optimal"
+    assert max(tr.peak_abs(2) for tr in plan_lex.trajectories) <= A_MAX * (1 + 1e-6)
+    # and the price is within the stage-2 budget
+    assert lex.mean_travel_time_s <= (1 + 0.01) * one.mean_travel_time_s * (1 + 1e-9)
+
+
+def test_kinematic_lp_with_spline_meets_a_max_on_the_graded_crossing():
+    p = graded_crossing()
+    kin = to.solve(p, "lp", kinematic=True)
+    pl = to.smooth(kin, "spline")
+    assert pl.report.limits_ok
+    assert max(tr.peak_abs(2) for tr in pl.trajectories) <= A_MAX * (1 + 1e-6)
+
+
+@pytest.mark.parametrize("eps", [0.0, 0.02, 0.1])
+def test_lexicographic_budget_on_the_graded_crossing(eps):
+    p = graded_crossing()
+    t_star = to.solve(p, "lp").mean_travel_time_s
+    lex = to.solve(p, "lp", lexicographic=True, epsilon=eps)
+    assert lex.mean_travel_time_s <= (1 + eps) * t_star + 1e-7
+    assert lex.extra["stage1_objective_s"] == pytest.approx(t_star, rel=1e-9)
+
+
+@pytest.mark.parametrize("a_max, flagged", [(1.0, True), (6.0, False)])
+def test_verifier_flags_a_planted_over_limit_plan(a_max, flagged):
+    """One 1 m segment driven rest to rest in 1 s by the min-jerk quintic: peak |a| is
+    10/sqrt(3) ≈ 5.77 m/s², safe in every other respect."""
+    veh = Vehicle("a", length_m=np.array([1.0]), v_min_mps=np.array([0.05]),
+                  v_max_mps=np.array([1.5]), a_max_mps2=a_max)
+    p = Problem((veh,))
+    sched = to.Schedule(p, "optimal", speed_mps=np.array([1.0]))
+    coeffs = np.array([[0.0, 0.0, 0.0, 10.0, -15.0, 6.0]])  # s = 10u³ − 15u⁴ + 6u⁵
+    planted = Plan(sched, (Trajectory(np.array([0.0, 1.0]), coeffs),), smoother="planted")
+    report = to.verify(p, planted)
+    assert report.ok  # no safety violation
+    assert report.limits_ok is not flagged
+    if flagged:
+        (v,) = [v for v in report.limit_violations if v.kind == "limit_a"]
+        assert v.vehicle == "a"
+        assert v.value == pytest.approx(10 / np.sqrt(3), rel=1e-6) and v.limit == a_max
+
+
+def test_verifier_flags_the_raw_one_stage_lp_plan():
+    """The paper smoother keeps the one-stage LP's 1.5 → slow jump: flagged, not hidden."""
+    p = graded_crossing(a_max=A_MAX, j_max=2.0)
+    pl = to.plan(p, "lp", "paper")
+    assert pl.report.ok  # safe
+    assert pl.status == "limits_exceeded"
+    bad = [v for v in pl.report.limit_violations if v.kind == "limit_a"]
+    assert bad and all(v.value > v.limit for v in bad)
+
+
+def test_min_travel_time_with_jerk_is_continuous_and_never_shorter():
+    from formulations.model import _min_travel_time
+
+    d = np.linspace(0.0, 20.0, 2001)
+    t_a = _min_travel_time(d, 0.0, 0.7)
+    t_j = _min_travel_time(d, 0.0, 0.7, 1.0)
+    assert np.all(t_j >= t_a - 1e-12)
+    s1 = 0.7**3 / 6.0  # where the jerk phase ends (a/j = 0.7 s)
+    lo, hi = _min_travel_time(np.array([s1 * (1 - 1e-9), s1 * (1 + 1e-9)]), 0.0, 0.7, 1.0)
+    assert lo == pytest.approx(0.7, rel=1e-6) and hi == pytest.approx(0.7, rel=1e-6)
+    # past the jerk phase the profile is the constant-a one delayed by a/(2j)
+    assert t_j[-1] == pytest.approx(t_a[-1] + 0.7 / 2.0, rel=1e-3)
+
+
+def test_kinematic_lexicographic_lp_with_spline_meets_both_limits_on_crossings():
+    from traffic_opt.synthetic import crossing_lanes
+
+    p = crossing_lanes(6, a_max_mps2=1.0, j_max_mps3=2.0, seed=0)
+    pl = to.plan(p, "lp", "spline", formulation_options={"kinematic": True,
+                                                         "lexicographic": True})
+    assert pl.report.ok
+    peaks = [tr.peak_abs(2) for tr in pl.trajectories]
+    assert max(peaks) <= 1.0 * (1 + 1e-6), peaks
