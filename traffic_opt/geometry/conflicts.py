@@ -51,6 +51,8 @@ class LaneProximity:
     within the clearance of points of lane ``box_b[j]`` in ``[b0[j], b1[j]]``, and every
     such pair of points lies in some box. Node boxes (``node_ptr``, ``node_lane``,
     ``node_s0``, ``node_s1``) say the same for a node's position and the lanes.
+    ``band_m[k]`` bounds ``|s − s'|`` for two points of lane ``k`` closer than the clearance
+    (about the clearance on a straight lane, more on a curve).
     """
 
     clearance_m: float
@@ -66,6 +68,8 @@ class LaneProximity:
     node_lane: np.ndarray
     node_s0: np.ndarray
     node_s1: np.ndarray
+    band_m: np.ndarray
+
 
     @property
     def n_boxes(self) -> int:
@@ -137,6 +141,11 @@ def _build_proximity(roadmap: Roadmap, clearance: float, h: float) -> LaneProxim
     a1 = np.minimum(s[gi[end]] + half[box_a], length[box_a])
     b0 = np.maximum(np.minimum.reduceat(s[jlo], start) - half[box_b], 0.0)
     b1 = np.minimum(np.maximum.reduceat(s[jhi], start) + half[box_b], length[box_b])
+    self_pair = ga == gb
+    band = np.zeros(n_lanes)
+    np.maximum.at(band, ga[self_pair], np.maximum(s[jhi[self_pair]] - s[gi[self_pair]],
+                                                  s[gi[self_pair]] - s[jlo[self_pair]]))
+    band += 2 * half  # sampling: each of the two points is within h/2 of its sample
     box_ptr = np.searchsorted(box_a, np.arange(n_lanes + 1))
 
     # Nodes: samples within clearance + h/2 of each node's position.
@@ -156,7 +165,8 @@ def _build_proximity(roadmap: Roadmap, clearance: float, h: float) -> LaneProxim
     node_s0 = np.maximum(s[samp[start]] - half[node_lane], 0.0)
     node_s1 = np.minimum(s[samp[end]] + half[node_lane], length[node_lane])
     node_ptr = np.searchsorted(node[start], np.arange(len(roadmap.nodes) + 1))
-    arrays = (box_ptr, box_a, box_b, a0, a1, b0, b1, node_ptr, node_lane, node_s0, node_s1)
+    arrays = (box_ptr, box_a, box_b, a0, a1, b0, b1, node_ptr, node_lane, node_s0, node_s1,
+              band)
     for arr in arrays:
         arr.setflags(write=False)
     return LaneProximity(clearance, h, *arrays)
