@@ -232,8 +232,9 @@ def run_case(case: Case) -> dict:
         if over and s.status.value not in STOPPED:
             row.message = f"wall time over the {case.time_limit_s:g} s limit; "
     except Exception as exc:
-        row.status = "error"
-        row.message = f"{type(exc).__name__}: {exc}"
+        # a proven-infeasible problem (e.g. a precedence cycle) is a property of the case
+        row.status = "infeasible" if type(exc).__name__ == "InfeasibleError" else "error"
+        row.message = f"{type(exc).__name__}: {exc}"[:300]
         row.conflict_time_s = t_conf
         if os.environ.get("SCALING_DEBUG"):
             traceback.print_exc()
@@ -400,7 +401,7 @@ def _summary(df):
     out = []
     for (scen, label, n), g in df.groupby(["scenario", "formulation", "n_agvs"], sort=False):
         statuses = g["status"].value_counts()
-        ran = g[~g["status"].isin(["skipped", "unavailable", "error"])]
+        ran = g[~g["status"].isin(["skipped", "unavailable", "error", "infeasible"])]
         out.append(dict(
             scenario=scen, formulation=label, n_agvs=n,
             n_conflicts=g["n_conflicts"].median(),
@@ -408,8 +409,9 @@ def _summary(df):
             step2=ran["step2_time_s"].median(), total=ran["total_time_s"].median(),
             gap=ran["gap_pct"].mean(),
             verified=f"{int(ran['verified'].sum())}/{len(ran)}" if len(ran) else "–",
-            status=", ".join(f"{k} {v}" if len(statuses) > 1 or v > 1 else str(k)
+            status=", ".join(f"{k} {v}" if len(statuses) > 1 else str(k)
                              for k, v in statuses.items()),
+            message=next((m for m in g["message"] if isinstance(m, str) and m), ""),
         ))
     return pd.DataFrame(out)
 
@@ -489,6 +491,9 @@ def _claims_vs_measured(summ) -> list[str]:
             if label == "lp":
                 g = g[g["n_agvs"] >= 10]
             parts = [f"N={r.n_agvs}: {_fmt_ms(r.step1)} ms ({r.status})"
+                     for r in g.itertuples()]
+        if not parts and not g.empty:
+            parts = [f"not measured: {r.scenario} N={r.n_agvs} {r.status} ({r.message[:160]})"
                      for r in g.itertuples()]
         measured = "; ".join(parts) if parts else "not measured in this run"
         out.append(f"- **{text}**" + (f" (≈ {secs:g} s)" if secs else "") + f" — measured "

@@ -23,6 +23,11 @@ def _problem(nodes, lanes, vehicles, **kw):
     return Scenario(rm, vehicles, footprint_radius_m=R, margin_m=MARGIN, **kw).to_problem()
 
 
+def _maximal(nodes, lanes, vehicles):
+    """Zones as the paper's maximal runs (no tiling of same-direction stretches)."""
+    return _problem(nodes, lanes, vehicles, follow_tile_m=None)
+
+
 def _cells(problem, a, b, clearance, step=0.05):
     """Brute force: segment pairs of a and b with sampled points closer than ``clearance``."""
     out = set()
@@ -101,8 +106,8 @@ MERGE_LANES = [
 ]
 
 
-def test_t_merge_shared_stretch_and_diverge_form_one_zone():
-    p = _problem(MERGE_NODES, MERGE_LANES, [("A", "m0", "m3"), ("B", "b0", "b3")])
+def test_t_merge_shared_stretch_and_diverge_form_one_maximal_zone():
+    p = _maximal(MERGE_NODES, MERGE_LANES, [("A", "m0", "m3"), ("B", "b0", "b3")])
     assert len(p.conflicts) == 1
     (fa, la), (fb, lb) = p.conflicts[0].segments
     truth = _cells(p, "A", "B", CLEAR)
@@ -114,6 +119,19 @@ def test_t_merge_shared_stretch_and_diverge_form_one_zone():
     # It spans the merge at x = 20 and the diverge at x = 30 (A's s = x).
     assert fa <= 18 and la >= 31
     _check_against_brute_force(p)
+
+
+def test_shared_stretch_is_tiled_so_vehicles_can_follow():
+    p = _problem(MERGE_NODES, MERGE_LANES, [("A", "m0", "m3"), ("B", "b0", "b3")])
+    _check_against_brute_force(p)
+    zones = [c.segments for c in p.conflicts]
+    assert len(zones) >= 3  # the merge, tiles of the shared 10 m, the diverge
+    # Zones of the shared stretch (A's s = x between 20 and 30) are short: A may enter
+    # a tile right after B left it, so they can drive one behind the other.
+    inner = [(a, b) for a, b in zones if a[0] >= 20 and a[1] < 30]
+    assert inner and all(a[1] - a[0] <= 4 + 3 for a, _ in inner)
+    # Together the zones still span the merge at x = 20 and the diverge at x = 30.
+    assert min(a[0] for a, _ in zones) <= 18 and max(a[1] for a, _ in zones) >= 31
 
 
 def test_head_on_corridor_forms_one_zone():

@@ -40,7 +40,7 @@ def test_unavailable_formulation_and_scenario_are_recorded(tmp_path):
                   "--no-progress"])
     df = pd.read_csv(tmp_path / "results.csv")
     assert (df.loc[df["formulation"] == "nosuch", "status"] == "unavailable").all()
-    bad = df[df["scenario"] == "nosuchkind"]
+    bad = df[(df["scenario"] == "nosuchkind") & (df["formulation"] == "lp")]
     assert len(bad) and (bad["status"] == "unavailable").all()
     assert bad["message"].str.contains("scenario").all()
     good = df[(df["scenario"] == "grid") & (df["formulation"] == "lp")]

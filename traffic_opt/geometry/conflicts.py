@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -203,10 +203,21 @@ def find_conflicts(
     ids: Sequence[str],
     proximity: LaneProximity,
     roadmap: Roadmap,
+    *,
+    follow_tile_m: float | None = 4.0,
 ) -> tuple[Conflict, ...]:
     """The conflict zones between every pair of ``paths`` (vehicle ``ids`` in order).
 
     Zones come sorted by vehicle pair (in the order of ``ids``) and then by segment.
+
+    Parameters
+    ----------
+    follow_tile_m
+        Where two vehicles drive the same lanes in the same direction, cut their shared
+        stretch into zones of this length along the first vehicle's path, so that they may
+        follow each other at about ``follow_tile_m + clearance`` (plus segment rounding).
+        ``None`` makes the whole stretch one zone (the paper's maximal run): correct, but a
+        vehicle must then wait until the other has left the whole stretch.
 
     Raises
     ------
@@ -245,7 +256,7 @@ def find_conflicts(
     gbounds = np.concatenate([p.bounds_m + sh for p, sh in zip(paths, shift)])
 
     def seg_range(v, off, lo, hi):
-        base = shift[v] + off
+        base = shift[v] + off  # off: 0 when lo, hi are already along the vehicle's path
         k0 = np.searchsorted(gbounds, base + lo, side="right") - 1 - first_bound[v]
         k1 = np.searchsorted(gbounds, base + hi, side="left") - 1 - first_bound[v]
         top = nseg[v] - 1
@@ -253,34 +264,138 @@ def find_conflicts(
         k1 = np.clip(k1, 0, top)
         return k0, np.maximum(k1, k0)
 
-    ka0, ka1 = seg_range(va, occ.offset_m[oi], proximity.a0[box], proximity.a1[box])
-    kb0, kb1 = seg_range(vb, occ.offset_m[oj], proximity.b0[box], proximity.b1[box])
     pair = va * nv + vb
-    big = int(nseg.max()) + 2
-    run_a, ext_a = _runs(pair, ka0, ka1, big)
-    run_b, ext_b = _runs(pair, kb0, kb1, big)
-    link = np.unique(run_a * (run_b.max() + 1) + run_b)
-    za, zb = link // (run_b.max() + 1), link % (run_b.max() + 1)
-    zpair = ext_a[0][za]
-    a_first, a_last = ext_a[1][za], ext_a[2][za]
-    b_first, b_last = ext_b[1][zb], ext_b[2][zb]
-    order = np.lexsort((b_first, a_first, zpair))
+    sa0 = occ.offset_m[oi] + proximity.a0[box]
+    sa1 = occ.offset_m[oi] + proximity.a1[box]
+    sb0 = occ.offset_m[oj] + proximity.b0[box]
+    sb1 = occ.offset_m[oj] + proximity.b1[box]
+    zones = []
+    if follow_tile_m is not None:
+        # Same-direction sharing: both drive the same lanes, B's arc length = A's + δ. Its
+        # near points form a band |s_b − s_a − δ| < w; cut it into tiles of follow_tile_m
+        # so that the vehicles may follow each other (each tile is a zone).
+        st = _stretches(pair, oi, oj, occ, proximity, roadmap)
+        absorbed = _absorbed(pair, sa0, sa1, sb0, sb1, st, proximity.resolution_m)
+        tiles = _tiles(st, follow_tile_m, nv)
+        keep = ~absorbed
+        pair, va, vb = pair[keep], va[keep], vb[keep]
+        sa0, sa1, sb0, sb1 = sa0[keep], sa1[keep], sb0[keep], sb1[keep]
+        if tiles is not None:
+            tp, t_a0, t_a1, t_b0, t_b1 = tiles
+            ta0, ta1 = seg_range(tp // nv, 0.0, t_a0, t_a1)
+            tb0, tb1 = seg_range(tp % nv, 0.0, t_b0, t_b1)
+            zones.append(np.stack([tp, ta0, ta1, tb0, tb1], axis=1))
+    if pair.size:
+        ka0, ka1 = seg_range(va, 0.0, sa0, sa1)
+        kb0, kb1 = seg_range(vb, 0.0, sb0, sb1)
+        big = int(nseg.max()) + 2
+        run_a, ext_a = _runs(pair, ka0, ka1, big)
+        run_b, ext_b = _runs(pair, kb0, kb1, big)
+        link = np.unique(run_a * (run_b.max() + 1) + run_b)
+        za, zb = link // (run_b.max() + 1), link % (run_b.max() + 1)
+        zones.append(np.stack([ext_a[0][za], ext_a[1][za], ext_a[2][za],
+                               ext_b[1][zb], ext_b[2][zb]], axis=1))
+    if not zones:
+        return ()
+    z = np.unique(np.concatenate(zones).astype(np.int64), axis=0)  # sorted: pair, a, b
+    zpair, a_first, a_last, b_first, b_last = z.T
     both = np.flatnonzero((a_first == 0) & (b_first == 0))
     if both.size:
-        p = int(zpair[both[0]])
+        k = both[0]
+        p = int(zpair[k])
         a, b = ids[p // nv], ids[p % nv]
         raise InfeasibleError(
             f"vehicles {a!r} and {b!r} both start inside the same conflict zone (segments "
-            f"{a_first[both[0]]}-{a_last[both[0]]} of {a!r}, {b_first[both[0]]}-"
-            f"{b_last[both[0]]} of {b!r}): neither can leave it first",
+            f"{a_first[k]}-{a_last[k]} of {a!r}, {b_first[k]}-{b_last[k]} of {b!r}): "
+            "neither can leave it first",
             vehicles=(a, b),
         )
     return tuple(
-        Conflict((ids[p // nv], ids[p % nv]), ((int(f0), int(l0)), (int(f1), int(l1))))
-        for p, f0, l0, f1, l1 in zip(
-            zpair[order].tolist(), a_first[order].tolist(), a_last[order].tolist(),
-            b_first[order].tolist(), b_last[order].tolist())
+        _conflict((ids[p // nv], ids[p % nv]), ((f0, l0), (f1, l1)))
+        for p, f0, l0, f1, l1 in z.tolist()
     )
+
+
+if tuple(f.name for f in fields(Conflict)) == ("vehicles", "segments"):
+    def _conflict(vehicles: tuple[str, str], segments) -> Conflict:
+        # Thousands of zones: skip Conflict.__post_init__'s re-normalisation, whose result
+        # these (tuples of str and of int pairs) already are.
+        c = object.__new__(Conflict)
+        c.__dict__.update(vehicles=vehicles, segments=segments)
+        return c
+else:  # pragma: no cover - Conflict changed shape: use its constructor
+    _conflict = Conflict
+
+
+def _stretches(pair, oi, oj, occ, proximity, roadmap):
+    """Shared same-direction stretches: ``(pair, δ, S0, S1, w)`` with ``S`` in A's arc length.
+
+    Two vehicles that drive the same lane (the same lane index, so the same direction) at
+    offsets ``o_a``, ``o_b`` have ``δ = o_b − o_a``; consecutive shared lanes with the same δ
+    join into one stretch. ``w`` is the widest band of its lanes.
+    """
+    same = occ.lane[oi] == occ.lane[oj]
+    if not np.any(same):
+        return None
+    p, i, j = pair[same], oi[same], oj[same]
+    lane = occ.lane[i]
+    delta = occ.offset_m[j] - occ.offset_m[i]
+    s0 = occ.offset_m[i]
+    s1 = s0 + roadmap.lane_length_m[lane]
+    # One row per (pair, lane) — boxes repeat them — then group by (pair, δ) and contiguity.
+    key = np.round(delta, 6)
+    order = np.lexsort((s0, key, p))
+    p, key, delta, s0, s1, lane = (x[order] for x in (p, key, delta, s0, s1, lane))
+    new = np.ones(p.size, dtype=bool)
+    new[1:] = (p[1:] != p[:-1]) | (key[1:] != key[:-1])
+    # Within a (pair, δ) group a gap between lanes starts a new stretch (running max of the
+    # lane ends per group: offsetting by the group index keeps groups apart).
+    grp = np.cumsum(new)
+    big = float(s1.max() + 1.0)
+    reach = np.maximum.accumulate(s1 + grp * big) - grp * big
+    new[1:] |= s0[1:] > reach[:-1] + 1e-6
+    starts = np.flatnonzero(new)
+    band = proximity.band_m[lane]
+    return (p[starts], delta[starts], s0[starts], np.maximum.reduceat(s1, starts),
+            np.maximum.reduceat(band, starts))
+
+
+def _absorbed(pair, sa0, sa1, sb0, sb1, st, h):
+    """Rows (boxes between two lanes) lying on a shared stretch of their pair: the tiles of
+    the stretch cover their near points, so the run machinery skips them."""
+    out = np.zeros(pair.size, dtype=bool)
+    if st is None:
+        return out
+    sp, delta, s0, s1, w = st
+    order = np.argsort(sp, kind="stable")
+    sp, delta, s0, s1, w = sp[order], delta[order], s0[order], s1[order], w[order]
+    lo = np.searchsorted(sp, pair, side="left")
+    cnt = np.searchsorted(sp, pair, side="right") - lo
+    row = np.repeat(np.arange(pair.size), cnt)
+    k = lo[row] + _ranges(cnt)
+    eps = 1e-6 + h
+    on = (
+        (sa0[row] >= s0[k] - eps) & (sa1[row] <= s1[k] + eps)
+        & (sb0[row] >= s0[k] + delta[k] - eps) & (sb1[row] <= s1[k] + delta[k] + eps)
+        & (sb0[row] - sa1[row] <= delta[k] + w[k]) & (sb1[row] - sa0[row] >= delta[k] - w[k])
+    )
+    out[row[on]] = True
+    return out
+
+
+def _tiles(st, tile_m, nv):
+    """Zones along each stretch: A in ``[S0 + kT, S0 + (k+1)T]``, B in the same ± δ ± w."""
+    if st is None:
+        return None
+    sp, delta, s0, s1, w = st
+    n = np.maximum(1, np.ceil((s1 - s0) / tile_m - 1e-9)).astype(int)
+    r = np.repeat(np.arange(sp.size), n)
+    k = _ranges(n)
+    a0 = s0[r] + k * tile_m
+    a1 = np.minimum(a0 + tile_m, s1[r])
+    b0 = np.maximum(a0 + delta[r] - w[r], s0[r] + delta[r])
+    b1 = np.minimum(a1 + delta[r] + w[r], s1[r] + delta[r])
+    return sp[r], a0, a1, b0, b1
 
 
 def _runs(pair, k0, k1, big):

@@ -58,6 +58,9 @@ class Scenario:
         Lane sampling step of the conflict detection (its conservatism is about 2 h).
     geometry_tolerance_m
         Max distance of the geometry polyline from the clothoids.
+    follow_tile_m
+        Length of the zones that tile a stretch two vehicles share in the same direction (so
+        one may follow the other); ``None``: the whole stretch is one zone, as in the paper.
     """
 
     roadmap: Roadmap
@@ -75,6 +78,7 @@ class Scenario:
     avoid_goals: bool = True
     resolution_m: float = 0.1
     geometry_tolerance_m: float = 1e-3
+    follow_tile_m: float | None = 4.0
     warehouse: Warehouse | None = field(default=None, repr=False)
 
     def __post_init__(self):
@@ -89,7 +93,7 @@ class Scenario:
             _positive(getattr(self, name), name)
         for name in ("margin_m", "clearance_time_s"):
             _positive(getattr(self, name), name, allow_zero=True)
-        for name in ("a_max_mps2", "j_max_mps3"):
+        for name in ("a_max_mps2", "j_max_mps3", "follow_tile_m"):
             if getattr(self, name) is not None:
                 _positive(getattr(self, name), name)
         if self.v_min_mps > self.v_max_mps:
@@ -186,7 +190,8 @@ class Scenario:
 
     def conflicts(self):
         """The conflict zones (see :func:`~traffic_opt.geometry.conflicts.find_conflicts`)."""
-        return find_conflicts(self.paths, self.ids, self.proximity, self.roadmap)
+        return find_conflicts(self.paths, self.ids, self.proximity, self.roadmap,
+                              follow_tile_m=self.follow_tile_m)
 
     def to_problem(self) -> Problem:
         """The scheduling problem, with its ``geometry`` block.
@@ -265,13 +270,14 @@ def warehouse_jam(n_agvs: int = 30, *, shift: int | None = None, group: int | No
                   **params) -> Scenario:
     """The paper's stress scenario: one vehicle per aisle, each to a distinct endpoint.
 
-    Vehicle ``i`` starts at the south slot of its aisle and goes to the north slot of the
+    Vehicle ``i`` starts at slot 1 of its aisle and goes to slot 0 (the south slot) of the
     aisle ``shift`` places on (``σ(i) = i + shift mod n``; default ``n // 2``, half the fleet
-    away). Every aisle's north slot is some vehicle's goal, so no vehicle may drive north
-    through a foreign aisle: all leave south onto the south corridor, where half drive east
-    and half west (merging, sharing the corridor, crossing at the aisle ends), and enter
-    their goal aisle from the south, head-on against the aisle's own vehicle, which starts
-    in that zone and leaves first. No goal lies on another path (a well-formed task set).
+    away). Since every aisle's slot 0 is some vehicle's goal, no vehicle may leave its aisle
+    south or drive south through another aisle to its end: all leave north, merge into and
+    share the north corridor (half eastbound, half westbound, crossing at the aisle ends),
+    and drive south into their goal aisle, head-on against that aisle's own vehicle, which
+    starts inside that zone and therefore goes first. No goal lies on another path (paths
+    do pass other vehicles' starts, which the zones express).
 
     With ``group = G`` the fleet is cut into consecutive groups of ``G`` vehicles and the
     shift applies within each group (default ``shift = G // 2``): ``warehouse_jam(300,
@@ -304,14 +310,13 @@ def warehouse_jam(n_agvs: int = 30, *, shift: int | None = None, group: int | No
     if not p.end_connectors:
         raise ProblemError("the jam needs the end connectors", "end_connectors")
     aisles = np.round(np.linspace(0, p.n_aisles - 1, n)).astype(int) if n > 1 else np.array([0])
-    top = p.locations_per_aisle - 1
     vehicles = [
-        (f"agv{i}", w.slot(int(aisles[i]), 0),
-         w.slot(int(aisles[i - i % g + (i % g + shift) % g]), top))
+        (f"agv{i}", w.slot(int(aisles[i]), 1),
+         w.slot(int(aisles[i - i % g + (i % g + shift) % g]), 0))
         for i in range(n)
     ]
-    if g == 1:  # a lone vehicle per group drives to the north slot of its own aisle
-        vehicles = [(f"agv{i}", w.slot(int(a), 0), w.slot(int(a), top))
+    if g == 1:  # a lone vehicle per group drives to the other slot of its own aisle
+        vehicles = [(f"agv{i}", w.slot(int(a), 1), w.slot(int(a), 0))
                     for i, a in enumerate(aisles)]
     return Scenario(w, tuple(vehicles), **sc)
 
