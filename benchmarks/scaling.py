@@ -512,7 +512,7 @@ def write_plot(df, path: Path, header: str) -> None:
     import matplotlib.pyplot as plt
 
     summ = _summary(df)
-    fig, ax = plt.subplots(figsize=(8.5, 5.5))
+    fig, ax = plt.subplots(figsize=(11, 5.5))
     for scen, s in summ.groupby("scenario", sort=False):
         for label, g in s.groupby("formulation", sort=False):
             g = g[np.isfinite(g["step1"].to_numpy(dtype=float))].sort_values("n_agvs")
@@ -527,7 +527,7 @@ def write_plot(df, path: Path, header: str) -> None:
                         mew=2)
     # the paper's points (§V)
     ax.plot([6, 7], [2.0, 2.0], "-", color="k", lw=3, alpha=0.6)
-    ax.annotate("paper: QP ≈ 2 s at 6–7", (6.5, 2.0), xytext=(3, 5), fontsize=8,
+    ax.annotate("paper: QP ≈ 2 s at 6–7", (6.5, 2.0), xytext=(2.1, 0.7), fontsize=8,
                 arrowprops=dict(arrowstyle="->", lw=0.6))
     ax.plot([10, 99], [0.3, 0.3], "--", color="k", lw=1.2, alpha=0.6)
     ax.annotate("paper: LP, tens of AGVs ≤ few 100 ms", (60, 0.3), xytext=(25, 1.0),
@@ -541,7 +541,7 @@ def write_plot(df, path: Path, header: str) -> None:
     ax.set_ylabel("Step 1 wall time per solve [s] (median)")
     ax.set_title("Step-1 time against fleet size (x: time limit / fallback)", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, ncol=2, loc="upper left")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.text(0.01, 0.005, header, fontsize=5.5, wrap=True)
     fig.tight_layout(rect=(0, 0.03, 1, 1))
     fig.savefig(path, dpi=130)

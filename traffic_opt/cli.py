@@ -64,6 +64,11 @@ def main(argv: list[str] | None = None) -> int:
     except SolverError as exc:
         print(f"solver error: {exc}", file=sys.stderr)
         return EXIT_SOLVER
+    except BrokenPipeError:  # output piped into e.g. `head`: not an error of ours
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 def _cmd_solve(args) -> int:
@@ -95,8 +100,7 @@ def _cmd_verify(args) -> int:
     plan = load_plan(args.plan, problem)
     report = verify(problem, plan)
     if report.ok:
-        note = "" if report.limits_ok else f" ({len(report.limit_violations)} limit exceedances)"
-        print(f"valid: {report.summary()}{note}")
+        print(report.summary(limits=False))
         for v in report.limit_violations:
             print(f"  limit: {v.message}")
         return 0
