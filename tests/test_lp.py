@@ -229,3 +229,39 @@ def test_bad_formulation_name_and_option():
         to.solve(p, "lp", bogus=1)
     with pytest.raises(to.ProblemError, match="order"):
         to.solve(p, "lp", order=[0, 1])
+
+
+def test_registering_a_third_party_formulation():
+    import formulations
+    from formulations.base import Formulation
+
+    class Constructive(Formulation):
+        """Theorem 1's constructive schedule for the heuristic order, as a formulation."""
+
+        name = "constructive"
+
+        def _solve(self, problem, *, warm_start=None, order=None):
+            order, t = self._timed_heuristic(problem, order)
+            v = constructive_speeds(problem, order)
+            return to.Schedule(problem, to.Status.OPTIMAL, speed_mps=v, order_first=order,
+                               formulation=self.name, heuristic_time_s=t)
+
+    formulations.register("constructive", Constructive)
+    try:
+        assert "constructive" in formulations.available()
+        with pytest.raises(ValueError, match="already registered"):
+            formulations.register("constructive", Constructive)
+        with pytest.raises(TypeError):
+            formulations.register("bogus", dict)
+        p = chain()
+        s = to.solve(p, "constructive")
+        assert to.verify(p, s).ok
+        assert s.mean_travel_time_s == pytest.approx(32 / 3)  # earliest times for this order
+    finally:
+        del formulations._REGISTRY["constructive"]
+
+
+def test_unknown_smoother_is_a_problem_error():
+    s = to.solve(crossing(), "lp")
+    with pytest.raises(to.ProblemError, match="unknown smoother 'silk'"):
+        to.smooth(s, "silk")

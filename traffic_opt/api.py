@@ -188,7 +188,14 @@ def smooth(schedule: Schedule, smoother="paper", **options) -> Plan:
 
     if isinstance(smoother, str):
         name = smoother
-        model = smoothing.get(smoother)(**options)
+        try:
+            cls = smoothing.get(smoother)
+        except KeyError as exc:
+            raise ProblemError(exc.args[0], "smoother") from None
+        try:
+            model = cls(**options)
+        except TypeError as exc:
+            raise ProblemError(f"bad option for smoother {smoother!r}: {exc}") from None
     else:
         model = smoother
         name = getattr(model, "name", type(model).__name__)

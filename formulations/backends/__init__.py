@@ -58,6 +58,7 @@ _REGISTRY: dict[str, str] = {
     "direct": "formulations.backends.highs_direct:solve",
     "highs": "formulations.backends.cvxpy_backend:solve_highs",
     "clarabel": "formulations.backends.cvxpy_backend:solve_clarabel",
+    "clp": "formulations.backends.clp:solve",  # optional: pip install "traffic_opt[clp]"
 }
 
 

@@ -1,0 +1,69 @@
+"""A name → class registry with lazy imports, shared by formulations and smoothers.
+
+Entries are ``"module:Class"`` strings until first use, so importing a registry stays cheap
+and a missing optional dependency only fails for the entry that needs it.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+
+class Registry:
+    """Classes of one kind (``base``) under user-facing names.
+
+    Parameters
+    ----------
+    kind
+        What the entries are, for messages ("formulation", "smoother").
+    base
+        The base class every registered class must derive from.
+    entries
+        Initial ``name -> "module:Class"`` (or class) entries.
+    """
+
+    def __init__(self, kind: str, base: type, entries: dict[str, str | type]):
+        self.kind = kind
+        self.base = base
+        self.entries: dict[str, str | type] = dict(entries)
+
+    def get(self, name: str) -> type:
+        """The class registered under ``name`` (``KeyError`` listing the known names)."""
+        try:
+            entry = self.entries[name]
+        except (KeyError, TypeError):
+            raise KeyError(
+                f"unknown {self.kind} {name!r}; known: {', '.join(sorted(self.entries))}"
+            ) from None
+        if isinstance(entry, str):
+            module, cls = entry.split(":")
+            entry = getattr(importlib.import_module(module), cls)
+            self.entries[name] = entry
+        return entry
+
+    def available(self) -> list[str]:
+        """Names whose classes can be imported, sorted."""
+        names = []
+        for name in sorted(self.entries):
+            try:
+                self.get(name)
+            except (ImportError, KeyError):
+                continue
+            names.append(name)
+        return names
+
+    def register(self, name: str, cls: type | str, *, overwrite: bool = False) -> None:
+        """Add ``cls`` (a subclass of ``base`` or a lazy ``"module:Class"``) as ``name``.
+
+        Raises ``ValueError`` for an empty or already registered name (unless
+        ``overwrite``) and ``TypeError`` for anything that is not such a class.
+        """
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"a {self.kind} name must be a non-empty string")
+        if name in self.entries and not overwrite:
+            raise ValueError(f"a {self.kind} named {name!r} is already registered")
+        if not isinstance(cls, str) and not (isinstance(cls, type) and issubclass(cls, self.base)):
+            raise TypeError(
+                f"register() takes a {self.base.__name__} subclass or a 'module:Class' string"
+            )
+        self.entries[name] = cls
