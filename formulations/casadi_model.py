@@ -346,6 +346,30 @@ def verified(problem: Problem, label: str, x: np.ndarray | None, order_first=Non
     return Candidate(label, x, order, float(objective_vector(problem) @ x))
 
 
+@dataclass(frozen=True)
+class WarmStart:
+    """The start point of an IPOPT solve and where it came from."""
+
+    x0: np.ndarray | None  # None when the fixed-order LP admits no schedule
+    candidate: Candidate | None  # the start point, if it verifies
+    source: str  # "schedule" or "lp"
+    lp_status: Status
+    lp_message: str
+
+
+def warm_start_point(
+    problem: Problem, order_first: np.ndarray, warm_start, lp_backend: str
+) -> WarmStart:
+    """The given schedule's x if it has speeds, else the LP of the order (shared by qp/nlp)."""
+    if warm_start is not None and warm_start.ok:
+        x0 = 1.0 / warm_start.speed_mps
+        return WarmStart(
+            x0, verified(problem, "warm_start", x0), "schedule", Status.OPTIMAL, ""
+        )
+    x0, status, msg = order_lp_point(problem, order_first, lp_backend, None)
+    return WarmStart(x0, verified(problem, "warm_start", x0, order_first), "lp", status, msg)
+
+
 def remaining(deadline: float | None) -> float | None:
     """Seconds left before ``deadline`` (a ``perf_counter`` value), or ``None``."""
     if deadline is None:

@@ -39,7 +39,6 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from traffic_opt.precedence import heuristic_order
 from traffic_opt.problem import Problem
 from traffic_opt.schedule import Schedule, Status
 
@@ -51,11 +50,11 @@ from .casadi_model import (
     failure,
     free_flow_point,
     order_from_x,
-    order_lp_point,
     remaining,
     run_ipopt,
     to_dm,
     verified,
+    warm_start_point,
 )
 from .model import order_constraints
 
@@ -135,22 +134,15 @@ class NLP(Formulation):
             return float(problem.length_m @ x / problem.n_vehicles + w * np.sum((jumps @ v) ** 2))
 
         extra: dict = {"order_mode": self.ordering, "weight": w}
-        t_heur = 0.0
-        if order is None:
-            t0 = time.perf_counter()
-            order = heuristic_order(problem)  # also rejects two vehicles inside one zone
-            t_heur = time.perf_counter() - t0
+        # (the heuristic also rejects two vehicles inside one zone)
+        order, t_heur = self._timed_heuristic(problem, order)
 
         # 1. Warm start: the given schedule, else the LP of the (imposed or heuristic) order.
         t0 = time.perf_counter()
-        if warm_start is not None and warm_start.ok:
-            x0 = 1.0 / warm_start.speed_mps
-            start = verified(problem, "warm_start", x0)
-            extra["warm_start"] = "schedule"
-        else:
-            x0, lp_status, msg = order_lp_point(problem, order, self.lp_backend, None)
-            start = verified(problem, "warm_start", x0, order)
-            extra["warm_start"] = "lp"
+        ws = warm_start_point(problem, order, warm_start, self.lp_backend)
+        x0, start, lp_status, msg = ws.x0, ws.candidate, ws.lp_status, ws.lp_message
+        extra["warm_start"] = ws.source
+        if ws.source == "lp":
             if x0 is None:
                 if not free:
                     # The fixed order itself admits no schedule (or its LP failed).

@@ -40,7 +40,6 @@ import time
 import casadi as ca
 import numpy as np
 
-from traffic_opt.precedence import heuristic_order
 from traffic_opt.problem import Problem
 from traffic_opt.schedule import Schedule, Status
 
@@ -56,6 +55,7 @@ from .casadi_model import (
     remaining,
     run_ipopt,
     verified,
+    warm_start_point,
 )
 
 __all__ = ["QP"]
@@ -117,22 +117,15 @@ class QP(Formulation):
         candidates: list[Candidate] = []
 
         # 1. Warm start: the given schedule, else the LP of the imposed or heuristic order.
-        t_heur = 0.0
-        if order is None:
-            t0 = time.perf_counter()
-            order = heuristic_order(problem)  # also rejects two vehicles inside one zone
-            t_heur = time.perf_counter() - t0
+        # (the heuristic also rejects two vehicles inside one zone)
+        order, t_heur = self._timed_heuristic(problem, order)
         t0 = time.perf_counter()
-        if warm_start is not None and warm_start.ok:
-            x0 = 1.0 / warm_start.speed_mps
-            warm = verified(problem, "warm_start", x0)
-            extra["warm_start"] = "schedule"
-        else:
-            x0, _, msg = order_lp_point(problem, order, self.lp_backend, None)
-            warm = verified(problem, "warm_start", x0, order)
-            extra["warm_start"] = "lp" if x0 is not None else f"free_flow (LP: {msg})"
-            if x0 is None:
-                x0 = free_flow_point(problem)
+        ws = warm_start_point(problem, order, warm_start, self.lp_backend)
+        x0, warm = ws.x0, ws.candidate
+        extra["warm_start"] = ws.source
+        if x0 is None:
+            extra["warm_start"] = f"free_flow (LP: {ws.lp_message})"
+            x0 = free_flow_point(problem)
         if warm is not None:
             candidates.append(warm)
             extra["warm_start_objective_s"] = warm.objective
