@@ -251,10 +251,39 @@ class Problem:
         if ct < 0:
             raise ProblemError(f"must be >= 0, got {ct}", "clearance_time")
         object.__setattr__(self, "clearance_time_s", ct)
-        for c, conflict in enumerate(self.conflicts):
-            self._validate_conflict(c, conflict)
+        self._validate_conflicts()
         if self.geometry is not None:
             self._validate_geometry()
+
+    def _validate_conflicts(self) -> None:
+        """Vectorised checks of all conflicts; the first bad one gets the precise message."""
+        C = len(self.conflicts)
+        veh = np.empty((C, 2), dtype=int)
+        seg = np.empty((C, 2, 2), dtype=int)
+        index = self._index
+        for c, conflict in enumerate(self.conflicts):
+            try:
+                (va, vb), ((fa, la), (fb, lb)) = conflict.vehicles, conflict.segments
+                veh[c] = index[va], index[vb]
+                seg[c] = (fa, la), (fb, lb)
+            except (KeyError, TypeError, ValueError):
+                self._validate_conflict(c, conflict)
+                raise  # pragma: no cover - the slow path raises the precise error
+        n = np.array([v.n_segments for v in self.vehicles])
+        bad = (
+            (veh[:, 0] == veh[:, 1])
+            | np.any(seg[:, :, 0] > seg[:, :, 1], axis=1)
+            | np.any(seg[:, :, 0] < 0, axis=1)
+            | np.any(seg[:, :, 1] >= n[veh], axis=1)
+        )
+        if bad.any():
+            c = int(np.flatnonzero(bad)[0])
+            self._validate_conflict(c, self.conflicts[c])
+        veh.setflags(write=False)
+        seg.setflags(write=False)
+        # Seed the cached index arrays (cached_property reads the instance dict first).
+        self.__dict__["conflict_vehicles"] = veh
+        self.__dict__["conflict_segments"] = seg
 
     def _validate_conflict(self, c: int, conflict: Conflict) -> None:
         path = f"conflicts[{c}]"
