@@ -126,3 +126,251 @@ def plot_paths(problem, ax=None, *, roadmap=None, vehicles=None, zones: bool = T
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     return fig
+
+
+# --------------------------------------------------------------------------------------------
+# Step 2: speed profiles (Fig. 6), single-segment manoeuvres (Fig. 3), v / a / j over time
+# --------------------------------------------------------------------------------------------
+
+_KIN_LABELS = {
+    0: "position s [m]",
+    1: "speed v [m/s]",
+    2: "acceleration a [m/s²]",
+    3: "jerk j [m/s³]",
+}
+
+
+def _sample_times(t0: float, t1: float, knots, n: int, per_piece: int = 16) -> np.ndarray:
+    """``n`` equispaced times in ``[t0, t1]`` plus ``per_piece`` in every piece between knots.
+
+    Sampling each piece keeps short pieces (and the corners at the knots) sharp at any zoom.
+    """
+    knots = np.asarray(knots, dtype=float)
+    knots = np.unique(np.clip(np.concatenate(([t0], knots, [t1])), t0, t1))
+    u = np.linspace(0.0, 1.0, per_piece + 1)
+    local = (knots[:-1, None] + np.diff(knots)[:, None] * u).ravel()
+    return np.union1d(np.linspace(t0, t1, max(int(n), 2)), local)
+
+
+def _step1_stairs(ax, schedule, i: int, **style):
+    """Draw one vehicle's Step-1 speeds as stairs over its segment entry times."""
+    return ax.stairs(schedule.vehicle_speeds(i), schedule.vehicle_times(i), baseline=None,
+                     **style)
+
+
+def plot_speed_profiles(plan, vehicles=None, ax=None, *, step1: bool = True,
+                        n_samples: int = 600, legend: bool = True):
+    """Piecewise-constant Step-1 speeds against the smoothed Step-2 speeds (paper's Fig. 6).
+
+    Every vehicle gets one colour: its Step-1 speed profile is drawn dashed (stairs over the
+    segment entry times τ_k) and the smoothed ``v(t)`` of the plan solid, both from the
+    vehicle's release to its arrival.
+
+    Parameters
+    ----------
+    plan
+        A :class:`~traffic_opt.Plan`.
+    vehicles
+        Vehicle ids or indices to draw (default: the first four).
+    ax
+        Axes to draw into (default: a new figure).
+    step1
+        Also draw the Step-1 piecewise-constant profile.
+    n_samples
+        Samples of ``v(t)`` per vehicle (the knots are added).
+    legend
+        Draw a legend (vehicles and line styles).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.lines import Line2D
+
+    fig, ax = _axes(ax, figsize=(10, 4))
+    p, s = plan.problem, plan.schedule
+    chosen = list(p.vehicle_ids[:4] if vehicles is None else vehicles)
+    cmap = __import__("matplotlib").colormaps["tab10"]
+    for n, vid in enumerate(chosen):
+        i = p.vehicle_index(vid) if isinstance(vid, str) else int(vid)
+        colour = cmap(n % 10)
+        traj = plan.trajectories[i]
+        t = _sample_times(traj.t_start, traj.t_end, traj.knots_s, n_samples)
+        ax.plot(t, traj(t, 1), color=colour, lw=1.6, label=p.vehicle_ids[i])
+        if step1:
+            _step1_stairs(ax, s, i, color=colour, lw=1.0, ls="--", alpha=0.8)
+    ax.axhline(0.0, color="0.6", lw=0.6)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel(_KIN_LABELS[1])
+    if legend:
+        handles, _ = ax.get_legend_handles_labels()
+        style = [Line2D([], [], color="0.3", lw=1.6, label=f"Step 2 ({plan.smoother})")]
+        if step1:
+            style.append(Line2D([], [], color="0.3", lw=1.0, ls="--",
+                                label=f"Step 1 ({s.formulation or 'schedule'})"))
+        ax.legend(handles=handles + style, loc="upper right", fontsize=7,
+                  ncol=2 if len(handles) > 4 else 1)
+    return fig
+
+
+def plot_kinematics(plans, vehicle, axes=None, *, derivatives=(1, 2, 3), step1: bool = True,
+                    limits: bool = True, n_samples: int = 1500):
+    """Speed, acceleration and jerk of one vehicle under one or several plans.
+
+    Parameters
+    ----------
+    plans
+        A :class:`~traffic_opt.Plan`, or a mapping ``label -> Plan`` of plans of the same
+        problem (e.g. ``{"paper": p1, "spline": p2}``).
+    vehicle
+        Vehicle id or index.
+    axes
+        A sequence of axes, one per derivative (default: a new figure, stacked panels).
+    derivatives
+        Which derivatives of ``s(t)`` to draw: 0 s, 1 v, 2 a, 3 j.
+    step1
+        On the speed panel, also draw the Step-1 piecewise-constant speeds of the first plan.
+    limits
+        Draw the vehicle's ``a_max`` / ``j_max`` (where set) as dotted lines at ``±limit``.
+    n_samples
+        Samples per plan (the knots are added).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if not isinstance(plans, dict):
+        plans = {plans.smoother: plans}
+    first = next(iter(plans.values()))
+    p = first.problem
+    i = p.vehicle_index(vehicle) if isinstance(vehicle, str) else int(vehicle)
+    veh = p.vehicles[i]
+    derivatives = tuple(derivatives)
+    if axes is None:
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(10, 2.3 * len(derivatives) + 0.4), layout="constrained")
+        axes = fig.subplots(len(derivatives), 1, sharex=True, squeeze=False)[:, 0]
+    else:
+        axes = list(axes)
+        if len(axes) != len(derivatives):
+            raise ValueError(f"need {len(derivatives)} axes, got {len(axes)}")
+        fig = axes[0].figure
+    limit_of = {2: veh.a_max_mps2, 3: veh.j_max_mps3}
+    for ax, k in zip(axes, derivatives):
+        if k == 1 and step1:
+            _step1_stairs(ax, first.schedule, i, color="0.5", lw=1.0, ls="--",
+                          label=f"Step 1 ({first.schedule.formulation or 'schedule'})")
+        for label, plan in plans.items():
+            traj = plan.trajectories[i]
+            t = _sample_times(traj.t_start, traj.t_end, traj.knots_s, n_samples)
+            ax.plot(t, traj(t, k), lw=1.3, label=label)
+        lim = limit_of.get(k)
+        if limits and lim is not None:
+            for sign in (1, -1):
+                ax.axhline(sign * lim, color="tab:red", lw=0.8, ls=":",
+                           label="limit ±" + f"{lim:g}" if sign > 0 else None)
+        if k:
+            ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.set_ylabel(_KIN_LABELS.get(k, f"d^{k}s/dt^{k} [m/s^{k}]"))
+        ax.legend(loc="upper right", fontsize=7)
+    axes[-1].set_xlabel("time t [s]")
+    axes[0].set_title(f"vehicle {p.vehicle_ids[i]}", fontsize=9)
+    return fig
+
+
+_PHASES = {
+    "a": ("#fde4cf", "phase a): slow down"),
+    "b": ("0.88", "phase b): hold"),
+    "c": ("#d8ecd5", "phase c): speed up"),
+}
+
+
+def plot_segment_maneuvers(L, T, v0=0.0, a0=0.0, vT=0.0, aT=0.0, axes=None, *,
+                           derivatives=(1,), n_samples: int = 400, title: str | None = None):
+    """FixFix, FreeFix and the three-phase construction over one segment (paper's Fig. 3).
+
+    Draws, in the segment's local time:
+
+    * **FixFix** (§III-A): the minimum-jerk quintic over the Step-1 duration ``T``;
+    * **FreeFix** (§III-B): the same boundary states with the free, jerk-optimal duration
+      (omitted when it has none, e.g. both ends at rest);
+    * **three-phase** (§IV-A), only where FixFix dips below ``v = 0`` (as the ``paper``
+      smoother does): slow down a), hold b), speed up c), with the phases shaded;
+    * on a speed panel the Step-1 constant speed ``L/T``.
+
+    Parameters
+    ----------
+    L, T
+        Segment length [m] and Step-1 duration [s].
+    v0, a0, vT, aT
+        Boundary speeds [m/s] and accelerations [m/s²].
+    axes
+        A sequence of axes, one per derivative (default: a new figure).
+    derivatives
+        Derivatives of ``s`` to draw (1 speed, 2 acceleration, 3 jerk).
+    n_samples
+        Samples per curve.
+    title
+        Title of the first panel (default: the boundary data).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from .smoothing import fixfix, freefix
+    from .smoothing.three_phase import V_TOL_MPS, three_phase
+    from .smoothing.trajectory import Trajectory
+
+    derivatives = tuple(derivatives)
+    if axes is None:
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(7, 2.4 * len(derivatives) + 0.5), layout="constrained")
+        axes = fig.subplots(len(derivatives), 1, sharex=True, squeeze=False)[:, 0]
+    else:
+        axes = list(axes)
+        if len(axes) != len(derivatives):
+            raise ValueError(f"need {len(derivatives)} axes, got {len(axes)}")
+        fig = axes[0].figure
+    curves = []
+    c_ff = fixfix.coefficients(L, T, v0, a0, vT, aT)
+    ff = Trajectory([0.0, T], c_ff)
+    v_lo = ff.range(1)[0]
+    curves.append((f"FixFix, T = {T:.3g} s (min v {v_lo:.2f} m/s)", ff, "tab:blue", "-"))
+    free = freefix.solve(L, v0, a0, vT, aT)
+    if bool(free.ok[0]):
+        tf = float(free.T_s[0])
+        curves.append((f"FreeFix, free T* = {tf:.3g} s", Trajectory([0.0, tf], free.coeffs),
+                       "tab:green", "-."))
+    phases = None
+    if v_lo < -V_TOL_MPS:
+        tp = three_phase(L, T, v0, a0, vT, aT)
+        keep = tp.durations_s[0] > 0
+        knots = np.concatenate(([0.0], np.cumsum(tp.durations_s[0][keep])))
+        curves.append(("three-phase (paper §IV-A)" + (", joined" if tp.joined[0] else ""),
+                       Trajectory(knots, tp.coeffs[0][keep]), "tab:red", "-"))
+        starts = np.concatenate(([0.0], np.cumsum(tp.durations_s[0])[:2]))
+        phases = list(zip("abc", starts, tp.durations_s[0]))
+    for ax, k in zip(axes, derivatives):
+        if phases is not None:
+            for name, start, dur in phases:
+                if dur > 0:
+                    ax.axvspan(start, start + dur, color=_PHASES[name][0], lw=0, zorder=0,
+                               label=_PHASES[name][1] if ax is axes[0] else None)
+        if k == 1:
+            ax.axhline(L / T, color="0.4", lw=1.0, ls="--", label=f"Step 1: L/T = {L / T:.3g} m/s")
+        for label, traj, colour, ls in curves:
+            t = _sample_times(0.0, traj.t_end, traj.knots_s, n_samples)
+            ax.plot(t, traj(t, k), color=colour, ls=ls, lw=1.5, label=label)
+        if k:
+            ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.set_ylabel(_KIN_LABELS.get(k, f"d^{k}s/dt^{k}"))
+        ax.legend(loc="best", fontsize=7)
+    axes[-1].set_xlabel("time within the segment [s]")
+    axes[0].set_title(title if title is not None else
+                      f"L = {L:g} m, T = {T:g} s, (v0, a0) = ({v0:g}, {a0:g}), "
+                      f"(vT, aT) = ({vT:g}, {aT:g})", fontsize=9)
+    return fig
+
+__all__ += ["plot_kinematics", "plot_segment_maneuvers", "plot_speed_profiles"]
