@@ -135,9 +135,29 @@ def _fallback(problem: Problem, failed: Schedule, reason: str) -> Schedule:
     except InfeasibleError as exc:
         diagnosis = exc
     good = [c for c in candidates if verify(problem, c).ok]
+    if not good and diagnosis is not None and failed.status != Status.INFEASIBLE:
+        # The formulation chooses the order itself and proved nothing (e.g. IPOPT ended
+        # locally infeasible), while the heuristic order is infeasible: before claiming
+        # that no schedule exists, let the exact MILP find an order or prove there is none.
+        import formulations
+
+        exact = formulations.get("milp")(time_limit_s=30.0).solve(problem)
+        if exact.ok and verify(problem, exact).ok:
+            good = [exact]
+        elif exact.status == Status.INFEASIBLE:
+            diagnosis = InfeasibleError(
+                f"no crossing order admits a schedule (proven by the MILP); for the "
+                f"heuristic order: {diagnosis}",
+                vehicles=diagnosis.vehicles,
+                conflicts=diagnosis.conflicts,
+            )
     if not good:
         iis = failed.extra.get("diagnosis")
-        if diagnosis is not None and isinstance(iis, InfeasibleError) and iis is not diagnosis:
+        if (
+            diagnosis is not None
+            and isinstance(iis, InfeasibleError)
+            and str(iis) != str(diagnosis)
+        ):
             raise InfeasibleError(
                 f"{diagnosis}. {iis}",
                 vehicles=list(dict.fromkeys(diagnosis.vehicles + iis.vehicles)),

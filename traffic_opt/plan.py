@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import ProblemError
-from .problem import Problem, _read_json, check_format, field_of
+from .problem import Problem, _number_list, _read_json, check_format, field_of
 from .schedule import Schedule, Status
 
 if TYPE_CHECKING:
@@ -193,24 +193,35 @@ class Plan:
             sched_status,
             speed_mps=np.concatenate(speeds),
             order_first=first,
-            objective=float(doc["objective"]) if doc.get("objective") is not None else np.nan,
+            objective=(
+                field_of(doc, "objective", "", "number")
+                if doc.get("objective") is not None
+                else np.nan
+            ),
             formulation=str(doc.get("formulation", "")),
             backend=str(doc.get("backend", "")),
-            solve_time_s=float(doc.get("solve_time_s", 0.0) or 0.0),
-            build_time_s=float(doc.get("build_time_s", 0.0) or 0.0),
+            solve_time_s=_optional_number(doc, "solve_time_s"),
+            build_time_s=_optional_number(doc, "build_time_s"),
         )
         stored_times = [
-            np.array(field_of(vd, "times", f"vehicles[{i}]", "list"), dtype=float)
+            _number_list(field_of(vd, "times", f"vehicles[{i}]", "list"), f"vehicles[{i}].times")
             for i, vd in enumerate(vehicles)
         ]
         return cls(
             schedule,
             tuple(trajectories),
             smoother=str(doc.get("smoother", "none")),
-            smooth_time_s=float(doc.get("smooth_time_s", 0.0) or 0.0),
+            smooth_time_s=_optional_number(doc, "smooth_time_s"),
             status=str(status),
             extra={"stored_times": stored_times},
         )
+
+
+def _optional_number(doc: Mapping, key: str) -> float:
+    """A number field that may be missing or null (then 0)."""
+    if doc.get(key) is None:
+        return 0.0
+    return field_of(doc, key, "", "number")
 
 
 def load_plan(path: str | os.PathLike, problem: Problem) -> Plan:

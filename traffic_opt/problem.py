@@ -61,7 +61,10 @@ def _finite_number(value, path: str, *, allow_none: bool = False) -> float | Non
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ProblemError(f"expected a number, got {type(value).__name__}", path)
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:
+        raise ProblemError("must be finite, got an integer too large for a float", path) from None
     if not math.isfinite(value):
         raise ProblemError(f"must be finite, got {value}", path)
     return value
@@ -144,6 +147,11 @@ class Vehicle:
             object.__setattr__(self, name, _finite_number(getattr(self, name), f"{path}.{key}"))
         if self.v0_mps < 0:
             raise ProblemError(f"must be >= 0, got {self.v0_mps}", f"{path}.v0")
+        if self.v0_mps == 0 and self.a0_mps2 < 0:
+            # No trajectory with v >= 0 starts at rest while braking.
+            raise ProblemError(
+                f"a vehicle at rest cannot start braking (a0 = {self.a0_mps2} < 0)", f"{path}.a0"
+            )
         for name, key in (("a_max_mps2", "a_max"), ("j_max_mps3", "j_max")):
             value = _finite_number(getattr(self, name), f"{path}.{key}", allow_none=True)
             if value is not None and value <= 0:
@@ -528,6 +536,8 @@ def _read_json(source) -> dict:
             text = p.read_text()
         except OSError as exc:
             raise ProblemError(f"cannot read {p}: {exc.strerror or exc}") from None
+        except UnicodeDecodeError as exc:
+            raise ProblemError(f"cannot read {p}: not UTF-8 text ({exc.reason})") from None
     elif isinstance(source, str):
         text = source
     else:

@@ -105,37 +105,49 @@ class Lane:
             For an unknown shape or when the clothoid cannot be fitted (naming ``path``).
         """
         where = path or f"lane {lane_id!r}"
-        if shape == "g1":
-            curves = (Clothoid.G1Hermite(a.x_m, a.y_m, a.theta_rad, b.x_m, b.y_m, b.theta_rad),)
-        elif shape == "g2":
-            curves = tuple(
-                SolveG2(
-                    a.x_m, a.y_m, a.theta_rad, kappa_start_1pm,
-                    b.x_m, b.y_m, b.theta_rad, kappa_end_1pm,
-                )
-            )
-        else:
+        if shape not in SHAPES:
             raise ProblemError(f"unknown lane shape {shape!r}, expected one of {SHAPES}", where)
-        pieces = np.array([c.Parameters for c in curves], dtype=float)
+        if a.x_m == b.x_m and a.y_m == b.y_m:
+            raise ProblemError(
+                f"nodes {a.id!r} and {b.id!r} are at the same point: no clothoid joins them",
+                where,
+            )
+
+        def fail(why: str) -> ProblemError:
+            return ProblemError(
+                f"cannot fit a {shape.upper()} clothoid from node {a.id!r} to node {b.id!r} "
+                f"({why})",
+                where,
+            )
+
+        try:
+            if shape == "g1":
+                curves = (
+                    Clothoid.G1Hermite(a.x_m, a.y_m, a.theta_rad, b.x_m, b.y_m, b.theta_rad),
+                )
+            else:
+                curves = tuple(
+                    SolveG2(
+                        a.x_m, a.y_m, a.theta_rad, kappa_start_1pm,
+                        b.x_m, b.y_m, b.theta_rad, kappa_end_1pm,
+                    )
+                )
+            pieces = np.array([c.Parameters for c in curves], dtype=float)
+            if not np.all(np.isfinite(pieces)) or np.any(pieces[:, 5] < 0):
+                raise fail("the fitted curve is degenerate")
+            # The solvers report no failure: check that the curve really joins the two poses.
+            end = curves[-1]
+            miss = math.hypot(end.XEnd - b.x_m, end.YEnd - b.y_m)
+            turn = abs(_wrap(end.ThetaEnd - b.theta_rad))
+        except RuntimeError as exc:  # the Clothoids library throws, e.g. on a tiny distance
+            lines = str(exc).strip().splitlines()
+            raise fail(f"the Clothoids library failed: {lines[-1] if lines else 'no detail'}") \
+                from None
         pieces.setflags(write=False)
         lane = cls(lane_id, a.id, b.id, shape, float(kappa_start_1pm), float(kappa_end_1pm),
                    pieces, curves)
-        # The solvers report no failure: check that the curve really joins the two poses.
-        end = curves[-1]
-        miss = math.hypot(end.XEnd - b.x_m, end.YEnd - b.y_m)
-        turn = abs(_wrap(end.ThetaEnd - b.theta_rad))
-        if (
-            not np.all(np.isfinite(pieces))
-            or np.any(pieces[:, 5] < 0)
-            or lane.length_m <= 0
-            or miss > 1e-7
-            or turn > 1e-7
-        ):
-            raise ProblemError(
-                f"cannot fit a {shape.upper()} clothoid from node {a.id!r} to node {b.id!r} "
-                f"(end misses by {miss:.3g} m, {turn:.3g} rad)",
-                where,
-            )
+        if lane.length_m <= 0 or not math.isfinite(lane.length_m) or miss > 1e-7 or turn > 1e-7:
+            raise fail(f"end misses by {miss:.3g} m, {turn:.3g} rad")
         return lane
 
     # ---- shape figures ---------------------------------------------------------------------
@@ -580,12 +592,21 @@ def _roadmap_from_dict(doc: Mapping) -> Roadmap:
         if (not isinstance(r, list) or len(r) != 4
                 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in r)):
             raise ProblemError("expected [x0, y0, x1, y1]", f"racks[{j}]")
+        if not all(_finite(v) for v in r):
+            raise ProblemError("expected four finite numbers [x0, y0, x1, y1]", f"racks[{j}]")
     gates = field_of(doc, "gates", "", "list", [])
     for j, g in enumerate(gates):
         if not isinstance(g, str):
             raise ProblemError(f"expected a location name, got {type(g).__name__}", f"gates[{j}]")
     return Roadmap(tuple(nodes), tuple(lanes), locations, r_min, sharp,
                    np.array(racks, dtype=float).reshape(-1, 4), tuple(gates))
+
+
+def _finite(v) -> bool:
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:  # an int of hundreds of digits (json.loads keeps it exact)
+        return False
 
 
 def roadmap_from_spec(

@@ -180,6 +180,24 @@ def paper_pieces(schedule, *, use_three_phase: bool = True) -> tuple[Pieces, dic
         phase[dest] = cols + 1
     offsets = np.searchsorted(seg, p.offsets)
     t_end = times[p.time_offsets[1:] - 1]
+    if bad.size:
+        # The knots are absolute times, so a piece lasts fl(t0 + d1) − fl(t0 + d0), not the
+        # phase duration it was built for: ~1e-14 s apart, which on a sub-millisecond piece
+        # (jerk ~1e6 m/s³) moves its end acceleration by ~1e-7 m/s². Rebuild phases a) and
+        # c) for the durations the knots actually give (both are FixFix quintics).
+        nxt = np.append(knots[1:], 0.0)
+        nxt[offsets[1:] - 1] = t_end
+        h = nxt[dest] - knots[dest]
+        sb = bad[rows]
+        L_a = tp.coeffs[rows, 2, 0]
+        is_a, is_c = cols == 0, cols == 2
+        ca = fixfix.coefficients(L_a[is_a], h[is_a], vs[sb][is_a], as_[sb][is_a], 0.0, 0.0)
+        ca[:, 0] = c[sb[is_a], 0]
+        coeffs[dest[is_a]] = ca
+        cz = fixfix.coefficients(L[sb][is_c] - L_a[is_c], h[is_c], 0.0, 0.0, ve[sb][is_c],
+                                 ae[sb][is_c])
+        cz[:, 0] = c[sb[is_c], 0] + L_a[is_c]
+        coeffs[dest[is_c]] = cz
     return Pieces(knots, coeffs, seg, phase, offsets, t_end), info
 
 

@@ -48,6 +48,7 @@ from .trajectory import piece_range, poly_derivative, real_roots_unit
 __all__ = ["ThreePhaseResult", "three_phase"]
 
 V_TOL_MPS = 1e-9  # speeds above −V_TOL count as v ≥ 0 (rounding of the quintic coefficients)
+_W_MIN = 1e-9  # below this share of L, an overshoot split gives a) no usable length
 
 
 @dataclass(frozen=True)
@@ -131,6 +132,9 @@ def three_phase(L, T, v0, a0, vT, aT) -> ThreePhaseResult:
     end_rest = (vT == 0) & (aT == 0)
     overshoot = ~end_rest & (L_a >= L)
     w = v0**1.25 / np.maximum(v0**1.25 + vT**1.25, 1e-300)
+    # Starting at (or within float resolution of) rest but accelerating, a) still has to
+    # bring the vehicle to rest: the v^{5/4} split would give it no length and drop a0.
+    w = np.where((a0 > 0) & (w < _W_MIN), 0.5, w)
     L_a = np.where(end_rest, L, np.where(overshoot, w * L, L_a))
     has_a = L_a > 0
 

@@ -349,8 +349,9 @@ class Trajectory:
                 got = f"{len(c)} entries" if isinstance(c, list) else type(c).__name__
                 raise ProblemError(f"expected a list of 6 numbers, got {got}", f"{where}.coeffs")
             for m, x in enumerate(c):
-                if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                    raise ProblemError(f"expected a finite number, got {x!r}", f"{where}.coeffs")
+                if not _finite(x):
+                    raise ProblemError(f"expected a finite number, got {_show(x)}",
+                                       f"{where}.coeffs")
                 coeffs[k, m] = x
             if k == 0:
                 knots[0] = t0
@@ -379,6 +380,21 @@ def _number(d: dict, key: str, where: str) -> float:
     if key not in d:
         raise ProblemError("missing field", f"{where}.{key}")
     x = d[key]
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-        raise ProblemError(f"expected a finite number, got {x!r}", f"{where}.{key}")
+    if not _finite(x):
+        raise ProblemError(f"expected a finite number, got {_show(x)}", f"{where}.{key}")
     return float(x)
+
+
+def _finite(x) -> bool:
+    """A JSON number that is a finite float (json.loads gives an int for 400 digits)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:
+        return False
+
+
+def _show(x) -> str:
+    text = repr(x)
+    return text if len(text) <= 40 else f"{text[:20]}...({len(text)} characters)"
