@@ -48,6 +48,22 @@ def _parser() -> argparse.ArgumentParser:
     sc.add_argument("--agvs", type=int, default=10)
     sc.add_argument("--seed", type=int, default=0)
     sc.add_argument("-o", "--output", required=True)
+
+    sm = sub.add_parser("simulate", help="closed-loop TMS missions (the paper's Fig. 5)")
+    sm.add_argument("--agvs", default="1,2,3,4,5,6,8,10",
+                    help="comma-separated fleet sizes, one mission each (default 1,2,3,4,5,6,8,10)")
+    sm.add_argument("--pallets", type=int, default=10, help="pallet tasks (default 10)")
+    sm.add_argument("--seed", type=int, default=0, help="seed of tasks and disturbances")
+    sm.add_argument("--aisles", type=int, default=10, help="warehouse aisles (default 10)")
+    sm.add_argument("--loading-gates", type=int, default=4)
+    sm.add_argument("--formulation", default="lp")
+    sm.add_argument("--smoother", default="paper")
+    sm.add_argument("--period", type=float, default=1.0, help="TMS period in s (default 1)")
+    sm.add_argument("--disturbances", type=float, default=0.5,
+                    help="disturbance events per vehicle and minute (default 0.5; 0: none)")
+    sm.add_argument("--t-max", type=float, default=3600.0, help="time limit per mission, s")
+    sm.add_argument("--out", required=True, help="output directory")
+    sm.add_argument("--animate", help="also write a GIF of the largest fleet's mission")
     return p
 
 
@@ -163,11 +179,73 @@ def _cmd_demo(args) -> int:
     return 0
 
 
+def _cmd_simulate(args) -> int:
+    import csv
+    from pathlib import Path
+
+    from tqdm.auto import tqdm
+
+    from .plotting import plot_mission_times
+    from .sim import SimConfig, Simulation, make_tasks, mission_layout, random_disturbances
+    from .tms import TMS
+
+    try:
+        sizes = sorted({int(x) for x in args.agvs.split(",") if x.strip()})
+    except ValueError:
+        raise ProblemError(f"expected comma-separated integers, got {args.agvs!r}",
+                           "agvs") from None
+    if not sizes or sizes[0] < 1:
+        raise ProblemError("fleet sizes must be >= 1", "agvs")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    layout = mission_layout(sizes[-1], n_aisles=args.aisles,
+                            n_loading_gates=args.loading_gates)
+    tasks = make_tasks(layout, args.pallets, seed=args.seed)
+    rows, last = [], None
+    with open(out / "positions.csv", "w", newline="") as fh:
+        pos = csv.writer(fh)
+        pos.writerow(["n_agvs", "t", "vehicle", "x", "y", "v", "a"])
+        for n in tqdm(sizes, desc="missions", unit="run"):
+            ids = [f"agv{k}" for k in range(n)]
+            dist = random_disturbances(ids, args.t_max, seed=args.seed,
+                                       rate_per_min=args.disturbances) \
+                if args.disturbances > 0 else None
+            tms = TMS(layout.roadmap, formulation=args.formulation, smoother=args.smoother,
+                      period_s=args.period)
+            result = Simulation(layout, tasks, n, tms=tms, disturbances=dist,
+                                config=SimConfig(t_max_s=args.t_max), progress=True).run()
+            rows.append(result.summary())
+            pos.writerows([(n, *r) for r in result.positions])
+            last = result
+            s = rows[-1]
+            tqdm.write(f"{n:3d} AGVs: mission {s['mission_time_s']:.1f} s, "
+                       f"{s['collisions']} collisions, {s['deadlocks']} deadlocks, tick median "
+                       f"{s['median_tick_ms']:.1f} ms, max {s['max_tick_ms']:.1f} ms")
+    keys = list(rows[0])
+    with open(out / "missions.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, keys)
+        w.writeheader()
+        w.writerows(rows)
+    fig = plot_mission_times([r["n_agvs"] for r in rows], [r["mission_time_s"] for r in rows])
+    fig.axes[0].set_title(f"{args.pallets} pallets, {args.aisles} aisles, {args.formulation} + "
+                          f"{args.smoother}, seed {args.seed}", fontsize=9)
+    fig.savefig(out / "fig5.png", dpi=150)
+    print(f"wrote {out / 'missions.csv'}, {out / 'positions.csv'}, {out / 'fig5.png'}")
+    if args.animate:
+        from .sim.animation import animate
+
+        frames = animate(last, layout, args.animate)
+        print(f"wrote {args.animate} ({frames} frames, {sizes[-1]} AGVs)")
+    bad = sum(r["collisions"] for r in rows)
+    return EXIT_INVALID_PLAN if bad else 0
+
+
 _COMMANDS = {
     "demo": _cmd_demo,
     "solve": _cmd_solve,
     "verify": _cmd_verify,
     "scenario": _cmd_scenario,
+    "simulate": _cmd_simulate,
 }
 
 

@@ -10,7 +10,14 @@ import numpy as np
 
 from .errors import ProblemError
 
-__all__ = ["plot_map", "plot_paths"]
+__all__ = [
+    "plot_kinematics",
+    "plot_map",
+    "plot_mission_times",
+    "plot_paths",
+    "plot_segment_maneuvers",
+    "plot_speed_profiles",
+]
 
 
 def _axes(ax, figsize=(12, 4)):
@@ -373,4 +380,31 @@ def plot_segment_maneuvers(L, T, v0=0.0, a0=0.0, vT=0.0, aT=0.0, axes=None, *,
                       f"(vT, aT) = ({vT:g}, {aT:g})", fontsize=9)
     return fig
 
-__all__ += ["plot_kinematics", "plot_segment_maneuvers", "plot_speed_profiles"]
+
+
+def plot_mission_times(n_agvs, mission_time_s, ax=None, *, label: str | None = None):
+    """Total mission time against the number of AGVs (the paper's Fig. 5).
+
+    Parameters
+    ----------
+    n_agvs, mission_time_s
+        One entry per run (``nan`` for a run that did not complete: drawn as a cross).
+    """
+    fig, ax = _axes(ax, figsize=(5, 3.5))
+    n = np.asarray(n_agvs, dtype=float)
+    t = np.asarray(mission_time_s, dtype=float)
+    order = np.argsort(n)
+    n, t = n[order], t[order]
+    ok = np.isfinite(t)
+    ax.plot(n[ok], t[ok], "o-", color="tab:blue", label=label)
+    if np.any(~ok):
+        top = np.nanmax(t) if ok.any() else 1.0
+        ax.plot(n[~ok], np.full((~ok).sum(), top), "x", color="tab:red", label="incomplete")
+    ax.set_xlabel("number of AGVs")
+    ax.set_ylabel("total mission time [s]")
+    ax.set_xticks(n)
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    if label is not None or np.any(~ok):
+        ax.legend(fontsize=8)
+    return fig

@@ -1,0 +1,76 @@
+"""``python -m benchmarks.tms``: TMS tick times in closed loop on the paper's 30-AGV jam.
+
+The paper's scalability run (§V-1): one vehicle per aisle of a 30-aisle warehouse, each to a
+distinct endpoint (:func:`traffic_opt.geometry.warehouse_jam`), re-planned every second; the
+paper reports about 100 ms per tick (Step 1 + Step 2). Here the vehicles drive their plans
+in the simulation (so every tick starts from mid-segment states) and every tick's wall-clock
+time is recorded: zones (only when itineraries change), problem build, Step 1, Step 2 and
+verification (``traffic_opt.plan``), all included. Medians over the ticks of the run (the
+first tick, which computes the zones, is reported separately). Target (issue 7): median
+under 20 ms with ``lp`` + ``paper``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+
+import numpy as np
+
+from traffic_opt.geometry import warehouse_jam
+from traffic_opt.sim import SimConfig, Simulation
+from traffic_opt.tms import TMS, Itinerary
+
+from ._timing import machine
+
+
+def run(formulation: str, smoother: str, n_agvs: int, t_max_s: float, plane_check=True):
+    sc = warehouse_jam(n_agvs)
+    its = {vid: Itinerary((p,)) for vid, p in zip(sc.ids, sc.paths)}
+    tms = TMS(sc.roadmap, formulation=formulation, smoother=smoother, plane_check=plane_check,
+              formulation_options={"time_limit_s": 5.0} if formulation != "lp" else None)
+    res = Simulation.from_itineraries(sc.roadmap, its, tms=tms,
+                                      config=SimConfig(t_max_s=t_max_s, record_every_s=None)
+                                      ).run()
+    ticks = [r for r in res.ticks if r.n_vehicles]
+    return res, ticks
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--agvs", type=int, default=30)
+    ap.add_argument("--formulations", default="lp,milp,nlp,qp")
+    ap.add_argument("--smoother", default="paper")
+    ap.add_argument("--t-max", type=float, default=None,
+                    help="simulated seconds per run (default: lp to the end, others 10 s)")
+    args = ap.parse_args(argv)
+    print(machine())
+    print(f"closed loop on warehouse_jam({args.agvs}), smoother {args.smoother!r}, period 1 s")
+    print(f"{'formulation':17} {'ticks':>5} {'first ms':>9} {'median ms':>9} {'p90 ms':>8} "
+          f"{'max ms':>8} {'zones':>6} {'build':>6} {'solve+v':>7} {'smooth':>6} {'failed':>6} "
+          f"{'mission s':>9} {'collisions':>10}")
+    runs = [(f, True) for f in args.formulations.split(",")]
+    if "lp" in args.formulations.split(","):
+        runs.insert(1, ("lp", False))
+    for f, plane in runs:
+        t_max = args.t_max if args.t_max is not None else (3600.0 if f == "lp" else 10.0)
+        res, ticks = run(f, args.smoother, args.agvs, t_max, plane)
+        rest = ticks[1:] or ticks
+        name = f if plane else f"{f} (no plane)"
+        tot = np.array([r.total_s for r in rest]) * 1e3
+        med = {k: 1e3 * statistics.median(getattr(r, k) for r in rest)
+               for k in ("zones_s", "build_s", "solve_s", "smooth_s")}
+        print(f"{name:17} {len(ticks):5d} {1e3 * ticks[0].total_s:9.1f} {np.median(tot):9.2f} "
+              f"{np.percentile(tot, 90):8.2f} {tot.max():8.1f} {med['zones_s']:6.2f} "
+              f"{med['build_s']:6.2f} {med['solve_s']:7.2f} {med['smooth_s']:6.2f} "
+              f"{res.failed_ticks:6d} {res.mission_time_s:9.1f} "
+              f"{len(res.monitor.collisions):10d}")
+    print("columns zones/build/solve+v/smooth: medians in ms; solve+v is Step 1 plus the "
+          "verifier's checks of schedule and plan (the plane distance check included)")
+    print("'no plane': TMS(plane_check=False), the verifier's continuous-time footprint "
+          "distance check left out (zone checks kept)")
+    print("target: lp + paper median tick < 20 ms at 30 AGVs (issue 7; the paper: ~100 ms)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,166 @@
+"""Closed-loop simulation: safety under disturbances, missions, the safety monitor."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from traffic_opt.geometry import build_warehouse, segment_route, shortest_route
+from traffic_opt.sim import (
+    Disturbance,
+    Disturbances,
+    SafetyMonitor,
+    SimConfig,
+    Simulation,
+    make_tasks,
+    mission_layout,
+    random_disturbances,
+)
+from traffic_opt.tms import TMS, Itinerary, zone_table
+
+
+@pytest.fixture(scope="module")
+def crossing():
+    """Two vehicles whose routes cross once; B is planned first, A enters ~1 s after."""
+    w = build_warehouse(n_aisles=6, n_gates=4)
+    rm = w.roadmap
+
+    def seg(a, b):
+        return Itinerary((segment_route(rm, shortest_route(rm, a, b)),))
+
+    its = {"A": seg("g0", "a4.2"), "B": seg("g1", "a1.3")}
+    return rm, its
+
+
+def _occupancy(result, its, zone):
+    """Per vehicle, the times its arc position lies in the zone's segment range."""
+    ranges = {"A": (zone[2], zone[3]), "B": (zone[4], zone[5])}
+    out = {}
+    for t, v, s in result.trace:
+        f, last = ranges[v]
+        b = its[v].bounds_m
+        if s == s and b[f] <= s < b[last + 1]:
+            out.setdefault(v, []).append(t)
+    return {v: (min(x), max(x)) for v, x in out.items()}
+
+
+def _run(rm, its, *, period_s=1.0, hold=True, disturbances=None, coordinate=True):
+    tms = TMS(rm, period_s=period_s, coordinate=coordinate)
+    return Simulation.from_itineraries(rm, its, tms=tms, disturbances=disturbances,
+                                       config=SimConfig(hold=hold, trace=True)).run()
+
+
+def test_delay_of_the_first_vehicle_keeps_the_crossing_safe(crossing):
+    rm, its = crossing
+    tms = TMS(rm)
+    zones = zone_table([its["A"], its["B"]], rm, tms.proximity)
+    assert len(zones) == 1
+    base = _run(rm, its)
+    first = base.ticks and _occupancy(base, its, zones[0])
+    assert first["B"][1] < first["A"][0]  # undisturbed: B crosses first
+    # B stops for 6 s while it is in the zone, just before A's planned entry.
+    stop = Disturbances((Disturbance("B", 5.0, 6.0, 0.0),))
+    for period in (1.0, 5.0):
+        r = _run(rm, its, period_s=period, disturbances=stop)
+        occ = _occupancy(r, its, zones[0])
+        assert r.completed and not r.monitor.collisions
+        assert occ["B"][1] < occ["A"][0], occ  # valid order: B leaves before A enters
+        assert r.mission_time_s > base.mission_time_s
+    # Without the local controllers' hold, the 5 s plan lets A into the occupied zone.
+    bad = _run(rm, its, period_s=5.0, hold=False, disturbances=stop)
+    occ = _occupancy(bad, its, zones[0])
+    assert occ["A"][0] < occ["B"][1]
+    assert bad.monitor.collisions
+
+
+def test_monitor_flags_a_collision_when_the_planner_is_disabled(crossing):
+    rm, its = crossing
+    stop = Disturbances((Disturbance("B", 5.0, 6.0, 0.0),))  # B stands in the crossing
+    r = _run(rm, its, coordinate=False, disturbances=stop)
+    assert r.monitor.collisions
+    c = r.monitor.collisions[0]
+    assert set(c.vehicles) == {"A", "B"} and c.min_distance_m < 0
+    assert not _run(rm, its, disturbances=stop).monitor.collisions
+
+
+def test_small_warehouse_mission_completes_each_task_once():
+    layout = mission_layout(3, n_aisles=6, n_loading_gates=2)
+    tasks = make_tasks(layout, 5, seed=1, load_s=3.0, unload_s=3.0)
+    ids = ["agv0", "agv1", "agv2"]
+    dist = random_disturbances(ids, 600, seed=3, rate_per_min=2.0)
+    r = Simulation(layout, tasks, 3, disturbances=dist).run()
+    assert r.completed and np.isfinite(r.mission_time_s)
+    assert not r.monitor.collisions and not r.monitor.deadlocks
+    done = [e[3] for e in r.events if e[2] == "done"]
+    picked = [e[3] for e in r.events if e[2] == "picked"]
+    assert sorted(done) == sorted(t.id for t in tasks) == sorted(picked)
+    assert all(k.picked_s < k.done_s <= r.mission_time_s for k in r.tasks)
+    assert all(actual >= nominal - 1e-6 for _, _, nominal, actual in r.dwell_times_s)
+    assert r.summary()["tasks_done"] == 5
+    assert r.failed_ticks == 0
+
+
+def test_more_vehicles_finish_sooner():
+    layout = mission_layout(3, n_aisles=6, n_loading_gates=2)
+    tasks = make_tasks(layout, 4, seed=2, load_s=3.0, unload_s=3.0)
+    t1 = Simulation(layout, tasks, 1).run().mission_time_s
+    t3 = Simulation(layout, tasks, 3).run().mission_time_s
+    assert t3 < t1
+
+
+def test_monitor_geometry_and_deadlock():
+    m = SafetyMonitor(0.5, deadlock_ticks=3)
+    ids = ["a", "b", "c"]
+    m.step(0.0, ids, np.array([[0.0, 0.0], [2.0, 0.0], [10.0, 0.0]]))
+    m.step(0.1, ids, np.array([[0.0, 0.0], [0.8, 0.0], [10.0, 0.0]]))  # overlap 0.2 m
+    m.step(0.2, ids, np.array([[0.0, 0.0], [3.0, 0.0], [10.0, 0.0]]))
+    rep = m.report()
+    assert len(rep.collisions) == 1
+    c = rep.collisions[0]
+    assert c.vehicles == ("a", "b") and c.min_distance_m == pytest.approx(-0.2)
+    for k in range(3):
+        stuck = m.tick(float(k), 0.0, True, ("a", "b"))
+    assert stuck and m.report().deadlocks[0].vehicles == ("a", "b")
+    assert not m.tick(3.0, 1.0, True, ())  # progress again
+
+
+def test_disturbances_are_seeded_and_only_slow_down():
+    ids = [f"v{k}" for k in range(4)]
+    d1 = random_disturbances(ids, 300, seed=5, rate_per_min=2.0)
+    d2 = random_disturbances(ids, 300, seed=5, rate_per_min=2.0)
+    assert d1.events == d2.events and len(d1) > 0
+    rates = np.array([d1.rate(ids, t) for t in np.arange(0, 300, 0.25)])
+    assert rates.min() >= 0 and rates.max() <= 1 and rates.min() < 0.7
+    e = Disturbance("v0", 10.0, 5.0, 0.0, ramp_s=1.0)
+    d = Disturbances((e,))
+    assert d.rate(ids, 9.9)[0] == 1.0 and d.rate(ids, 12.0)[0] == 0.0
+    assert 0 < d.rate(ids, 10.5)[0] < 1
+
+
+def test_cli_simulate_writes_the_outputs(tmp_path):
+    import pandas as pd
+
+    from traffic_opt.cli import main
+
+    out = tmp_path / "run"
+    code = main(["simulate", "--agvs", "2,1", "--pallets", "2", "--aisles", "3",
+                 "--loading-gates", "1", "--seed", "1", "--out", str(out)])
+    assert code == 0
+    m = pd.read_csv(out / "missions.csv")
+    assert list(m.n_agvs) == [1, 2]
+    assert {"mission_time_s", "collisions", "deadlocks", "median_tick_ms",
+            "max_tick_ms"} <= set(m.columns)
+    assert (m.collisions == 0).all() and m.mission_time_s.notna().all()
+    pos = pd.read_csv(out / "positions.csv")
+    assert {"t", "vehicle", "x", "y", "v", "a"} <= set(pos.columns)
+    assert (out / "fig5.png").stat().st_size > 1000
+
+
+def test_animation_writes_a_gif(crossing, tmp_path):
+    from traffic_opt.sim.animation import animate
+
+    rm, its = crossing
+    r = Simulation.from_itineraries(rm, its, config=SimConfig(record_every_s=1.0)).run()
+    gif = tmp_path / "a.gif"
+    assert animate(r, rm, gif, max_frames=4) == 4
+    assert gif.stat().st_size > 1000

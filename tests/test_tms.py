@@ -1,0 +1,127 @@
+"""The receding-horizon TMS: rebuilding the problem from mid-path states, continuity, failures."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from traffic_opt.errors import InfeasibleError, ProblemError
+from traffic_opt.geometry import build_warehouse, segment_route, shortest_route
+from traffic_opt.tms import TMS, Itinerary, VehicleState, fcfs_order, zone_table
+
+
+@pytest.fixture(scope="module")
+def wh():
+    w = build_warehouse(n_aisles=6, n_gates=4)
+    rm = w.roadmap
+
+    def seg(a, b):
+        return segment_route(rm, shortest_route(rm, a, b))
+
+    return rm, seg
+
+
+def _state(tms, vid, it, t):
+    ap = tms.active
+    i = ap.index(vid)
+    tr = ap.plan.trajectories[i]
+    return VehicleState(vid, it, float(ap.position_m(i, t)), float(tr(t, 1)), float(tr(t, 2)))
+
+
+def test_replanning_mid_segment_keeps_s_v_a_continuous(wh):
+    rm, seg = wh
+    its = {"A": Itinerary((seg("g0", "a4.2"),)), "B": Itinerary((seg("g1", "a1.3"),))}
+    tms = TMS(rm)
+    assert tms.tick(0.0, [VehicleState(v, it, 0.0) for v, it in its.items()]).ok
+    for t in (1.37, 2.81, 4.05):  # mid-segment states, re-planned from
+        old = tms.active
+        states = [_state(tms, v, it, t) for v, it in its.items()]
+        k = its["A"].segment_at(states[0].s_m)
+        assert its["A"].bounds_m[k] < states[0].s_m < its["A"].bounds_m[k + 1]
+        rec = tms.tick(t, states)
+        assert rec.ok and tms.active is not old and tms.active.plan.ok
+        new = tms.active
+        for st in states:
+            i = new.index(st.id)
+            tr = new.plan.trajectories[i]
+            assert new.position_m(i, t) == pytest.approx(st.s_m, abs=1e-9)
+            assert float(tr(t, 1)) == pytest.approx(st.v_mps, abs=1e-7)
+            assert float(tr(t, 2)) == pytest.approx(st.a_mps2, abs=1e-6)
+            # The partial first segment ends where the itinerary's segment ends.
+            v = new.plan.problem.vehicles[i]
+            it = its[st.id]
+            k = it.segment_at(st.s_m)
+            assert v.length_m[0] == pytest.approx(it.bounds_m[k + 1] - st.s_m)
+            assert v.path_length_m == pytest.approx(it.length_m - st.s_m)
+    assert len(tms.records) == 4 and all(r.total_s > 0 for r in tms.records)
+
+
+def test_zone_ranges_follow_the_vehicle(wh):
+    rm, seg = wh
+    a, b = Itinerary((seg("g0", "a4.2"),)), Itinerary((seg("g1", "a1.3"),))
+    tms = TMS(rm)
+    (z,) = zone_table([a, b], rm, tms.proximity)
+    _, _, fa, la, fb, lb = z.tolist()
+    # A inside the zone (mid-way), B before it: A keeps precedence with range [0, ...].
+    s_a = 0.5 * (a.bounds_m[fa] + a.bounds_m[fa + 1])
+    tms.tick(0.0, [VehicleState("A", a, s_a), VehicleState("B", b, 0.0)])
+    p = tms.active.plan.problem
+    (c,) = p.conflicts
+    assert c.vehicles == ("A", "B") and c.segments == ((0, la - fa), (fb, lb))
+    assert tms.active.order and list(tms.active.order.values()) == ["A"]
+    times = tms.active.plan.schedule.vehicle_times(0)
+    assert times[la - fa + 1] <= tms.active.plan.schedule.vehicle_times(1)[fb] + 1e-9
+    # A past the zone: the zone is dropped.
+    tms.tick(1.0, [VehicleState("A", a, a.bounds_m[la + 1] + 0.3), VehicleState("B", b, 0.0)])
+    assert tms.active.plan.problem.n_conflicts == 0
+
+
+def test_dwells_are_kept(wh):
+    rm, seg = wh
+    it = Itinerary((seg("g0", "a2.1"), seg("a2.1", "g3")), (7.0,))
+    assert it.n_segments == it.legs[0].n_segments + 1 + it.legs[1].n_segments
+    k = int(np.flatnonzero(it.segment_dwell >= 0)[0])
+    assert it.bounds_m[k] == pytest.approx(it.legs[0].path_length_m)
+    tms = TMS(rm)
+    assert tms.tick(0.0, [VehicleState("A", it, 0.0)]).ok
+    times = tms.active.plan.schedule.vehicle_times(0)
+    assert times[k + 1] - times[k] >= 7.0 - 1e-9
+    # Inside the dwell, 3 s left: the remaining creep takes at least 3 s.
+    s = it.bounds_m[k] + 0.4 * it.dwell_length_m
+    tms.tick(20.0, [VehicleState("A", it, s, dwell_left_s=3.0)])
+    times = tms.active.plan.schedule.vehicle_times(0)
+    assert times[1] - times[0] >= 3.0 - 1e-9
+    # The polyline stands still over the creep.
+    assert np.allclose(it.point(it.bounds_m[k]), it.point(it.bounds_m[k + 1]))
+    with pytest.raises(ProblemError):
+        Itinerary((seg("g0", "a2.1"), seg("a2.1", "g3")), ())
+
+
+def test_a_failed_tick_keeps_the_previous_plan(wh, monkeypatch):
+    rm, seg = wh
+    its = {"A": Itinerary((seg("g0", "a4.2"),)), "B": Itinerary((seg("g1", "a1.3"),))}
+    tms = TMS(rm, period_s=0.5)
+    tms.tick(0.0, [VehicleState(v, it, 0.0) for v, it in its.items()])
+    good = tms.active
+
+    def boom(problem):
+        raise InfeasibleError("planted")
+
+    monkeypatch.setattr(tms, "_plan_once", boom)
+    assert tms.due(0.5) and not tms.due(0.4)
+    rec = tms.tick(0.5, [_state(tms, v, it, 0.5) for v, it in its.items()])
+    assert not rec.ok and "planted" in rec.message and tms.active is good
+    assert [r.ok for r in tms.records] == [True, False]
+
+
+@pytest.mark.parametrize("formulation", ["lp", "milp"])
+def test_formulations_and_orders(wh, formulation):
+    rm, seg = wh
+    its = {"A": Itinerary((seg("g0", "a4.2"),)), "B": Itinerary((seg("g1", "a1.3"),)),
+           "C": Itinerary((seg("a3.3", "g0"),))}
+    tms = TMS(rm, formulation=formulation)
+    assert tms.tick(0.0, [VehicleState(v, it, 0.0) for v, it in its.items()]).ok
+    p = tms.active.plan.problem
+    first = fcfs_order(p)
+    assert first.shape == (p.n_conflicts,)
+    assert tms.active.plan.report.ok
