@@ -159,18 +159,30 @@ class LP(Formulation):
         extra = {}
         if self.lexicographic:
             t_star = float(prog.c @ x)
-            stage2 = _variation_lp(problem, prog, (1.0 + self.epsilon) * t_star)
+            # The solver may exceed the budget row by its tolerance (~1e-7 relative): ask for
+            # 1e-6 relative less, and keep stage 1 if the answer still overshoots.
+            stage2 = _variation_lp(
+                problem, prog, max(t_star, (1.0 + self.epsilon - 1e-6) * t_star)
+            )
             res2 = backends.solve(
                 stage2, backend, time_limit_s=self.time_limit_s, verbose=self.verbose
             )
             build += res2.build_time_s
             solve += res2.solve_time_s
             extra = {"stage1_objective_s": t_star}
+            x2 = None
             if res2.status == Status.OPTIMAL and res2.x is not None:
-                x = np.clip(res2.x[: problem.n_segments], prog.lo, prog.hi)
+                x2 = np.clip(res2.x[: problem.n_segments], prog.lo, prog.hi)
+            budget = (1.0 + self.epsilon) * t_star
+            if x2 is not None and float(prog.c @ x2) <= budget:
+                x = x2
                 extra["total_variation_spm"] = float(res2.objective)
                 common["n_variables"] = stage2.n_variables
                 common["n_constraints"] = stage2.n_constraints
+            elif x2 is not None:
+                # Within the solver's tolerance but above the budget: keep stage 1, whose
+                # travel time is T* exactly, so the (1 + epsilon)·T* promise holds.
+                extra["stage2_message"] = "stage 2 exceeded the travel-time budget; kept stage 1"
             else:
                 extra["stage2_message"] = _explain(res2.status, res2.message)
         return Schedule(

@@ -186,54 +186,63 @@ def _check_zones(problem, times, order_first, out, checks, figures):
     checks.append("zones")
     ids = problem.vehicle_ids
     ct = problem.clearance_time_s
-    gaps = []
-    for c, conflict in enumerate(problem.conflicts):
-        (ia, ib) = (problem.vehicle_index(v) for v in conflict.vehicles)
-        (fa, la), (fb, lb) = conflict.segments
-        ea, xa = times[ia][fa], times[ia][la + 1]
-        eb, xb = times[ib][fb], times[ib][lb + 1]
-        a_first_gap = eb - xa
-        b_first_gap = ea - xb
-        gap = max(a_first_gap, b_first_gap)
-        actual_first = ia if a_first_gap >= b_first_gap else ib
-        gaps.append(gap - ct)
-        if gap < ct - TIME_TOL_S:
-            out.append(
-                Violation(
-                    "overlap",
-                    f"zone {c}: {ids[ia]!r} occupies [{ea:.6f}, {xa:.6f}] s and {ids[ib]!r} "
-                    f"[{eb:.6f}, {xb:.6f}] s; they overlap or are closer than the clearance "
-                    f"time {ct} s (gap {gap:.3g} s)",
-                    conflict=c,
-                    value=float(gap),
-                    limit=ct,
-                )
+    if problem.n_conflicts == 0:
+        figures["min_zone_gap_s"] = float("inf")
+        return
+    # Vectorised over conflicts; indices are derived here from the conflicts' own data.
+    flat = np.concatenate(times)
+    start = np.concatenate(([0], np.cumsum([t.size for t in times])))
+    veh = problem.conflict_vehicles
+    seg = problem.conflict_segments
+    base = start[veh]  # (C, 2)
+    entry = flat[base + seg[:, :, 0]]
+    exit_ = flat[base + seg[:, :, 1] + 1]
+    a_first_gap = entry[:, 1] - exit_[:, 0]
+    b_first_gap = entry[:, 0] - exit_[:, 1]
+    gap = np.maximum(a_first_gap, b_first_gap)
+    actual_first = np.where(a_first_gap >= b_first_gap, veh[:, 0], veh[:, 1])
+    figures["min_zone_gap_s"] = float(np.min(gap - ct))
+    overlap = gap < ct - TIME_TOL_S
+    for c in np.flatnonzero(overlap):
+        ia, ib = veh[c]
+        out.append(
+            Violation(
+                "overlap",
+                f"zone {c}: {ids[ia]!r} occupies [{entry[c, 0]:.6f}, {exit_[c, 0]:.6f}] s and "
+                f"{ids[ib]!r} [{entry[c, 1]:.6f}, {exit_[c, 1]:.6f}] s; they overlap or are "
+                f"closer than the clearance time {ct} s (gap {gap[c]:.3g} s)",
+                conflict=int(c),
+                value=float(gap[c]),
+                limit=ct,
             )
-            continue
-        inside = [v for v, f in ((ia, fa), (ib, fb)) if f == 0]
-        if len(inside) == 2:
-            out.append(
-                Violation("overlap", f"zone {c}: both vehicles start inside it", conflict=c)
+        )
+    inside = seg[:, :, 0] == 0
+    for c in np.flatnonzero(~overlap & inside.all(axis=1)):
+        out.append(
+            Violation("overlap", f"zone {c}: both vehicles start inside it", conflict=int(c))
+        )
+    one_inside = ~overlap & (inside.sum(axis=1) == 1)
+    inside_vehicle = np.where(inside[:, 0], veh[:, 0], veh[:, 1])
+    for c in np.flatnonzero(one_inside & (actual_first != inside_vehicle)):
+        out.append(
+            Violation(
+                "order",
+                f"zone {c}: {ids[inside_vehicle[c]]!r} starts inside the zone but crosses second",
+                vehicle=ids[inside_vehicle[c]],
+                conflict=int(c),
             )
-        elif inside and actual_first != inside[0]:
+        )
+    if order_first is not None:
+        stated = np.asarray(order_first, dtype=int)
+        for c in np.flatnonzero(~overlap & (stated != actual_first)):
             out.append(
                 Violation(
                     "order",
-                    f"zone {c}: {ids[inside[0]]!r} starts inside the zone but crosses second",
-                    vehicle=ids[inside[0]],
-                    conflict=c,
+                    f"zone {c}: the stated order has {ids[stated[c]]!r} first, "
+                    f"but the times have {ids[actual_first[c]]!r} first",
+                    conflict=int(c),
                 )
             )
-        if order_first is not None and int(order_first[c]) != actual_first:
-            out.append(
-                Violation(
-                    "order",
-                    f"zone {c}: the stated order has {ids[int(order_first[c])]!r} first, "
-                    f"but the times have {ids[actual_first]!r} first",
-                    conflict=c,
-                )
-            )
-    figures["min_zone_gap_s"] = float(min(gaps)) if gaps else float("inf")
 
 
 def _check_stored_times(problem, times, stored, out, checks):
