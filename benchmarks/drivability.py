@@ -13,6 +13,11 @@ Formulations compared: the one-stage LP, the lexicographic LP (stage 2 minimises
 variation of the inverse speeds within (1 + ε)·T*), the LP with the kinematic rows (with and
 without stage 2), and ``nlp`` (speed-jump penalty, IPOPT, fixed heuristic order).
 
+The kinematic rows include the one-segment dip ("notch") rows of
+:func:`formulations.model.notch_ratio`. Output is flushed line by line. The default run (the
+jam and 3 random scenarios, 2 timed repeats) takes a few minutes; most of it is the one-stage
+LP + spline, whose limits cannot be met, so its QP minimises the excess over many rows.
+
 A scenario whose crossing order the heuristic cannot make feasible is listed as such and
 skipped (it says nothing about drivability). ``--quick`` runs one random scenario and two
 repeats.
@@ -21,6 +26,7 @@ repeats.
 from __future__ import annotations
 
 import argparse
+import functools
 import statistics
 import time
 
@@ -32,6 +38,7 @@ from traffic_opt.errors import InfeasibleError
 from ._timing import machine
 
 A_RTOL = 1e-6
+print = functools.partial(print, flush=True)  # progress of a long run
 
 FORMULATIONS = {
     "lp": ("lp", {}),
@@ -105,7 +112,7 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.drivability")
     ap.add_argument("--agvs", type=int, default=30)
     ap.add_argument("--random", type=int, default=3, help="number of random scenarios")
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--only", nargs="*", default=None, help="formulation labels to run")
     ns = ap.parse_args(argv)

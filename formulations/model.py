@@ -131,6 +131,32 @@ def speed_ratio(a_max_mps2: float, v_max_mps: np.ndarray, length_m: np.ndarray) 
 # time-optimal jerk-limited (bang-bang jerk) profile needs 32 D/T³.
 MIN_JERK_JERK_SHARE = 32.0 / 60.0
 
+# Add the one-segment dip rows of :func:`notch_ratio` (issue 6: without them the kinematic
+# LP needs the lexicographic stage 2 to stay within a_max after the spline).
+NOTCH_ROWS = True
+
+
+def notch_ratio(a_max_mps2: float, v_max_mps: np.ndarray, length_m: np.ndarray) -> np.ndarray:
+    """Largest admissible depth r = x_k / x̄ of a one-segment speed dip ("notch").
+
+    The ratio rows of :func:`speed_ratio` bound each boundary alone, so they allow
+    v → v/ρ → v within one segment: the vehicle must then slow down *and* speed up around a
+    single segment, and with every τ_k kept the spline needs far more than a_max there
+    (measured on the warehouse scenarios: 1.5 → 0.93 → 1.5 m/s over 1 m, peak 1.4 m/s²).
+    Derivation: against cruising at v, a dip of depth r = x_k·v over a segment of length ℓ
+    loses ΔT = ℓ x_k (1 − 1/r); the position deviation D = v ΔT must build up within the
+    segment's duration T = ℓ x_k (the knots pin it to 0 at the entry and to −D at the exit),
+    which needs at least 4 D / T² = 4 v² (r − 1) / (ℓ r²) (bang-bang). That is not monotone in
+    r (deep, long waits are easy again), so the convex, linear side is kept: r ≤ r₁, the
+    smaller root of c r² − r + 1 = 0 with c = a ℓ / (4 v²), a = a_max (no min-jerk share: the
+    spline spreads part of the dip into the neighbouring segments, measured peak 1.4 against
+    2.1 predicted at r = 1.61). ∞ when c ≥ 1/4 (no real root: any dip fits).
+    """
+    c = a_max_mps2 * length_m / (4.0 * v_max_mps**2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(c < 0.25, (1.0 - np.sqrt(np.maximum(1.0 - 4.0 * c, 0.0))) / (2.0 * c),
+                        np.inf)
+
 
 def _min_travel_time(
     distance_m: np.ndarray, v0_mps: float, a_mps2: float, j_mps3: float | None = None
@@ -161,6 +187,8 @@ def kinematic_constraints(
 
     * Consecutive inverse speeds within the ratio ρ of :func:`speed_ratio`:
       x_k − ρ x_{k+1} ≤ 0 and x_{k+1} − ρ x_k ≤ 0.
+    * No one-segment dip deeper than the ratio r₁ of :func:`notch_ratio` below the mean of
+      its neighbours: 2 x_k − r₁ (x_{k−1} + x_{k+1}) ≤ 0.
     * Accelerating from (v0) at the path start: the time to reach the end of segment k is at
       least the time to cover that distance with acceleration ``share·a_max``.
     * Braking to rest at the path end: likewise for the distance from the entry of segment k
@@ -189,6 +217,19 @@ def kinematic_constraints(
         vals += np.concatenate((np.ones(m), -np.tile(rho[k], 2))).tolist()
         rhs += [0.0] * m
         r += m
+        if NOTCH_ROWS and n >= 3:
+            # 2 x_k − r₁ (x_{k−1} + x_{k+1}) ≤ 0: a dip deeper than r₁ below the mean of its
+            # neighbours is not allowed; monotone ramps (x_{k±1} = x_k ρ^{±1}) are never cut,
+            # since (ρ + 1/ρ)/2 ≥ 1 ≤ r₁
+            vm = np.maximum(np.maximum(v.v_max_mps[:-2], v.v_max_mps[1:-1]), v.v_max_mps[2:])
+            r1 = notch_ratio(a_max, vm, v.length_m[1:-1])
+            k = np.flatnonzero(np.isfinite(r1)) + 1
+            rr = r + np.arange(k.size)
+            rows += np.concatenate((rr, rr, rr)).tolist()
+            cols += (np.concatenate((k, k - 1, k + 1)) + off).tolist()
+            vals += np.concatenate((np.full(k.size, 2.0), -r1[k - 1], -r1[k - 1])).tolist()
+            rhs += [0.0] * k.size
+            r += k.size
         a = MIN_JERK_ACCEL_SHARE * a_max
         jm = getattr(v, "j_max_mps3", None)
         jerk = None if jm is None else MIN_JERK_JERK_SHARE * jm

@@ -121,3 +121,44 @@ def test_kinematic_lexicographic_lp_with_spline_meets_both_limits_on_crossings()
     assert pl.report.ok
     peaks = [tr.peak_abs(2) for tr in pl.trajectories]
     assert max(peaks) <= 1.0 * (1 + 1e-6), peaks
+
+
+def test_kinematic_rows_forbid_one_segment_notches():
+    from formulations.model import kinematic_constraints, notch_ratio
+
+    p = graded_crossing()
+    kin = to.solve(p, "lp", kinematic=True)
+    x = 1.0 / kin.speed_mps
+    a, b = kinematic_constraints(p)
+    assert np.all(a @ x <= b + 1e-9)
+    for i, veh in enumerate(p.vehicles):
+        xi = x[p.offsets[i] : p.offsets[i + 1]]
+        vm = np.maximum(np.maximum(veh.v_max_mps[:-2], veh.v_max_mps[1:-1]), veh.v_max_mps[2:])
+        r1 = notch_ratio(A_MAX, vm, veh.length_m[1:-1])
+        assert np.all(2 * xi[1:-1] <= r1 * (xi[:-2] + xi[2:]) * (1 + 1e-9))
+    # the ratio is the smaller root of c r² − r + 1 = 0, and ∞ where any dip fits
+    r = notch_ratio(1.0, np.array([1.5, 0.5]), np.array([1.0, 1.0]))
+    c = 1.0 / (4 * 1.5**2)
+    assert c * r[0] ** 2 - r[0] + 1 == pytest.approx(0.0, abs=1e-12) and 1 < r[0] < 2
+    assert np.isinf(r[1])
+
+
+def test_fleet_qp_equals_vehicle_by_vehicle():
+    """One block-diagonal QP for the fleet gives every vehicle its own QP's optimum."""
+    from traffic_opt.smoothing.spline import SplineSmoother
+    from traffic_opt.synthetic import crossing_lanes
+
+    p = crossing_lanes(4, a_max_mps2=1.0, j_max_mps3=2.0, seed=1)
+    s = to.solve(p, "lp", kinematic=True)
+    sm = SplineSmoother()
+    sm.trajectories(s)
+    fleet = sm.last_info
+    for i, veh in enumerate(p.vehicles):
+        alone = Problem((veh,))
+        sub = to.Schedule(alone, "optimal",
+                          speed_mps=s.speed_mps[p.offsets[i] : p.offsets[i + 1]])
+        one = SplineSmoother()
+        one.trajectories(sub)
+        (info,) = one.last_info
+        assert info.source == fleet[i].source and info.status == fleet[i].status
+        assert info.jerk_cost == pytest.approx(fleet[i].jerk_cost, rel=1e-6)

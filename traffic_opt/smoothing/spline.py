@@ -2,7 +2,7 @@
 
 The paper fixes every boundary state in advance (next segment's speed, zero acceleration)
 and smooths each segment alone. Here the velocities and accelerations at all interior knots
-of a vehicle are unknowns, and one convex QP minimises the vehicle's total ``∫ j² dt`` with
+of a vehicle are unknowns, and a convex QP minimises the vehicle's total ``∫ j² dt`` with
 the **same knot times** — every segment entry time ``τ_k`` of the schedule is kept exactly,
 and ``s(τ_k)`` is the arc length at the segment start.
 
@@ -21,16 +21,38 @@ Formulation
   solution has ``v ≥ 0`` everywhere (to the solver's feasibility tolerance, ~1e-10 m/s), not
   only at grid points. It is slightly conservative, so ``m`` is raised per piece (4…32) until
   the paper's own piece passes. The result is checked exactly from roots afterwards.
-* Most of these rows are slack at the optimum, so they are generated lazily: solve with the
-  rows of the pieces violated so far (first round: no rows, one sparse linear solve), add the
-  pieces whose Bernstein coefficients the solution violates, repeat (≤ 12 rounds, usually
-  2–3). Each round is a relaxation of the full QP and the last one is feasible for it, hence
-  optimal for it.
-* With ``a_max`` / ``j_max`` on the vehicle, ``|a| ≤ a_max`` and ``|j| ≤ j_max`` are imposed
-  the same way (Bernstein coefficients of ``a`` and ``j``). If they cannot be met, the QP is
-  solved in two stages: first the smallest excess ``e_a, e_j ≥ 0`` over the limits
-  (``|a| ≤ a_max + e_a``), then the minimum jerk within that excess. The exact excess is
-  reported in :attr:`SplineSmoother.last_info`.
+* With ``a_max`` / ``j_max`` on the vehicle, ``|a| ≤ a_max + e_a`` and ``|j| ≤ j_max + e_j``
+  are imposed the same way (Bernstein coefficients of ``a`` and ``j``), with one excess
+  variable ``e ≥ 0`` per vehicle and limit, priced in the objective (an *exact penalty*):
+  ``min Σ_i J_i / J_i^paper + W Σ_i (e_a,i / a_max,i + e_j,i / j_max,i)`` with
+  ``W = 1e4``. Whenever the limits can be met by the Bernstein rows and ``W`` exceeds the
+  limit's Lagrange multiplier (the relative ∫ j² a 1 % tighter limit costs, times 100 — in
+  practice ≪ 1e4), the solution has ``e = 0`` and is then exactly the constrained optimum
+  (it is feasible for it and no worse than any feasible point). Where the limits cannot be
+  met, ``e`` is the smallest excess up to the trade-off ``dJ/de = W`` (below 1e-4 of the
+  paper cost per unit of relative excess), the status is ``"limits_relaxed"``, and the
+  exact excess is reported in :attr:`SplineSmoother.last_info`. This replaces an earlier
+  per-vehicle "hard QP, then on infeasibility minimise the excess, then the jerk within it"
+  sequence (up to three interior-point solves per vehicle and round, each infeasibility
+  detected only after a full solve).
+
+One QP for the fleet, rows generated lazily
+-------------------------------------------
+* Different vehicles share no unknowns, and the objective is a sum of per-vehicle terms
+  (each scaled by the vehicle's paper cost, which keeps the solver's tolerances meaningful
+  for every vehicle alike). So the fleet's QP is block diagonal and its optimum is, vehicle
+  by vehicle, the optimum of that vehicle's QP: one sparse solve replaces one per vehicle.
+  The pieces of all vehicles are flat arrays; assembly (cost, rows, checks) is vectorised
+  over pieces, never a Python loop per piece or per vehicle.
+* Most rows are slack at the optimum, so they are generated lazily: the first round has no
+  rows — the stationarity system ``P x = −q``, banded (half-bandwidth 5, the unknowns are
+  ordered knot by knot) and solved by a banded Cholesky in O(n) — then the pieces whose
+  Bernstein coefficients the solution violates get their rows (with their neighbours,
+  where the violation usually moves next), and the QP with all rows so far is solved by
+  one Clarabel call, repeat (≤ 12 rounds, usually 2–3). Each round is a relaxation of the
+  full QP and the last one is feasible for it, hence optimal for it.
+* If the fleet QP fails, each vehicle is retried alone, so one hard vehicle cannot take the
+  others down.
 * Solver: Clarabel (interior point, accurate enough for the 1e-9 checks); OSQP is
   available (``solver="osqp"``) but its ADMM accuracy often fails the exact ``v ≥ 0``
   check, in which case the paper result is used for that vehicle.
@@ -57,7 +79,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sps
+import scipy.sparse.linalg as spla
 
 from . import fixfix
 from .base import Smoother
@@ -93,7 +117,8 @@ class SplineInfo:
         How far the returned trajectory is over the vehicle's limits (0 when within, ``nan``
         when the vehicle has no such limit).
     solve_time_s
-        Wall-clock time of this vehicle's QP solves.
+        Wall-clock time of the QP solves that served this vehicle (the whole fleet's, since
+        one QP serves all vehicles; a vehicle retried alone adds its own).
     """
 
     vehicle: str
@@ -112,6 +137,13 @@ class SplineInfo:
 _LEVELS = (2, 4, 8, 16, 32)  # sub-intervals tried per piece for the v ≥ 0 certificate
 _MAX_ROUNDS = 12  # constraint-generation rounds
 _V_SLACK = 1e-12  # Bernstein coefficients of v may be this negative (rounding of a rest end)
+_PENALTY = 1e4  # W: price of a relative excess over a limit, in units of the paper's ∫ j²
+_RELAXED_RTOL = 1e-7  # an excess above this share of the limit means "limits_relaxed"
+# Rows are added one Bernstein coefficient at a time (only the violated ones; whole pieces
+# would triple the rows of the typical QP). For a vehicle already over a limit, whole pieces
+# plus this many neighbours on each side are added instead (see ``_optimise``).
+_NEIGHBOURS = 2
+_EXCESS_RTOL = 1e-4  # a minimised excess is resolved to this share of the limit
 
 
 @functools.cache
@@ -143,71 +175,211 @@ def _bernstein_const(der: int, m: int) -> np.ndarray:
     return out
 
 
-def _bernstein_rows(h: np.ndarray, der: int, m: int) -> np.ndarray:
-    """``(k, m·(6−der), 6)``: local t-coefficients → Bernstein coefficients of ``d^der s/dt^der``.
+def _power_scale(h: np.ndarray, der: int) -> np.ndarray:
+    """``(k, 6)``: ``h^(i − der)``: local t-coefficients → u-coefficients, then d/dt = h⁻¹ d/du."""
+    return np.asarray(h, dtype=float)[:, None] ** (np.arange(6) - der)
+
+
+def _bernstein_values(coeffs: np.ndarray, h: np.ndarray, der: int, m: int) -> np.ndarray:
+    """``(k, m·(6−der))``: Bernstein coefficients of ``d^der s/dt^der`` of every piece.
 
     Every value of the derivative on the piece is a convex combination of these, so
-    ``rows ≥ 0`` (or ``≤ lim``) is a sufficient, exact condition — no sampling.
+    ``values ≥ 0`` (or ``≤ lim``) is a sufficient, exact condition — no sampling.
     """
-    h = np.asarray(h, dtype=float)
-    scale = h[:, None] ** (np.arange(6) - der)  # c_u[i] = c_t[i] h^i, then d/dt = h^-1 d/du
-    return _bernstein_const(der, m)[None, :, :] * scale[:, None, :]
+    return (coeffs * _power_scale(h, der)) @ _bernstein_const(der, m).T
 
 
-class _VehicleQP:
-    """The QP of one vehicle: unknown node states, cost, constraint rows."""
+def _bernstein_rows(h: np.ndarray, der: int, m: int) -> np.ndarray:
+    """``(k, m·(6−der), 6)``: the linear map of :func:`_bernstein_values` per piece."""
+    return _bernstein_const(der, m)[None, :, :] * _power_scale(h, der)[:, None, :]
 
-    def __init__(self, knots, coeffs, segment, path_length_m, v0, a0):
-        K = coeffs.shape[0]
-        self.K = K
-        self.h = np.diff(knots)
+
+@dataclass
+class _Group:
+    """Bernstein rows ``sign · B_m(d^der s) ≤ bound (+ e)`` of some pieces, one ``m``."""
+
+    der: int
+    sign: float
+    key: str | None  # None (v ≥ 0), "a" or "j"
+    m: int
+    pk: np.ndarray  # (k,) piece indices
+    bound: np.ndarray  # (k,)
+    act: np.ndarray  # (k, m·(6−der)) bool: rows present in the QP
+
+
+class _FleetQP:
+    """The block-diagonal QP of several vehicles: unknown knot states, cost, rows.
+
+    Variables are ordered knot by knot, vehicle after vehicle, then one excess column per
+    vehicle and limit. Everything is built on the flat piece arrays.
+    """
+
+    def __init__(self, pieces: Pieces, vidx: np.ndarray, vehicles, paper_cost, a_max, j_max):
+        offs = pieces.offsets
+        counts = offs[vidx + 1] - offs[vidx]
+        V, P = vidx.size, int(counts.sum())
+        self.V, self.P = V, P
+        self.poff = np.concatenate(([0], np.cumsum(counts)))
+        self.pveh = np.repeat(np.arange(V), counts)
+        sel = np.arange(P) + np.repeat(offs[vidx] - self.poff[:-1], counts)
+        self.sel = sel
+        coeffs = pieces.coeffs[sel]
+        seg = pieces.segment[sel]
+        t0 = pieces.knots_s[sel]
+        t1 = np.empty(P)
+        t1[:-1] = t0[1:]
+        last_piece = self.poff[1:] - 1
+        t1[last_piece] = pieces.t_end_s[vidx]
+        self.t0 = t0
+        self.t_end = pieces.t_end_s[vidx]
+        self.h = t1 - t0
         self.M = fixfix.coefficient_map(self.h)
         H = fixfix.jerk_hessian(self.h)
-        val = np.zeros((K + 1, 3))
-        val[:K, 0], val[:K, 1], val[:K, 2] = coeffs[:, 0], coeffs[:, 1], 2 * coeffs[:, 2]
-        val[0, 1:] = v0, a0
-        val[K] = path_length_m, 0.0, 0.0
-        free = np.ones((K + 1, 3), dtype=bool)
-        free[0] = free[K] = False
-        starts = np.r_[True, segment[1:] != segment[:-1]]
-        free[:K, 0] &= ~starts
-        self.val = val
-        idx = np.full((K + 1) * 3, -1)
-        idx[free.ravel()] = np.arange(int(free.sum()))
-        self.n = int(free.sum())
-        node = (3 * np.arange(K))[:, None] + np.arange(6)
-        self.lidx = idx[node]  # (K, 6) variable index of each local dof, −1 if fixed
+
+        start = np.arange(P) + self.pveh  # global knot index of every piece's start
+        first, last = start[self.poff[:-1]], last_piece + np.arange(V) + 1
+        val = np.zeros((P + V, 3))
+        val[start, 0], val[start, 1], val[start, 2] = coeffs[:, 0], coeffs[:, 1], 2 * coeffs[:, 2]
+        val[first, 1] = [vehicles[i].v0_mps for i in vidx]
+        val[first, 2] = [vehicles[i].a0_mps2 for i in vidx]
+        val[last, 0] = [vehicles[i].path_length_m for i in vidx]
+        val[last, 1:] = 0.0
+        free = np.ones((P + V, 3), dtype=bool)
+        free[first] = free[last] = False
+        seg_start = np.r_[True, seg[1:] != seg[:-1]]
+        free[start, 0] &= ~seg_start
+        idx = np.full((P + V) * 3, -1)
+        n = int(free.sum())
+        idx[free.ravel()] = np.arange(n)
+        self.n = n
+        node = (3 * start)[:, None] + np.arange(6)
+        self.lidx = idx[node]  # (P, 6) variable index of each local dof, −1 if fixed
+        # Positions relative to the start of each piece's segment: a quintic depends only on
+        # s1 − s0, and on absolute arc lengths (10–100 m down a path) the 1/h³ terms of a
+        # sub-millisecond piece turn 1e-14 m of rounding into acceleration jumps of up to
+        # ~1e-5 m/s² (continuity violations). A free s (a three-phase knot) is shared by two
+        # pieces of one segment, so it has one reference and stays a single unknown.
+        self.ref = coeffs[np.maximum.accumulate(np.where(seg_start, np.arange(P), 0)), 0]
         self.lval = val.ravel()[node]
+        self.lval[:, 0] -= self.ref
+        self.lval[:, 3] -= self.ref
         self.lfix = np.where(self.lidx < 0, self.lval, 0.0)
-        # cost dᵀHd with d = E x + f: P = 2 E'HE, q = 2 E'H f
+        self.paper_coeffs = coeffs
+
+        # cost Σ_i w_i dᵀHd with d = E x + f, w_i = 1 / paper cost: P = 2 E'HE, q = 2 E'H f
+        w = 1.0 / np.maximum(paper_cost, 1e-12)
+        Hw = H * w[self.pveh][:, None, None]
         fr = self.lidx >= 0
         k, i, j = np.nonzero(fr[:, :, None] & fr[:, None, :])
-        self.P = sps.coo_matrix(
-            (2 * H[k, i, j], (self.lidx[k, i], self.lidx[k, j])), shape=(self.n, self.n)
-        ).tocsc()
-        hf = np.einsum("kij,kj->ki", H, self.lfix)
+        r, c, v = self.lidx[k, i], self.lidx[k, j], 2 * Hw[k, i, j]
+        self._pr, self._pc, self._pv = r, c, v
+        hf = np.einsum("kij,kj->ki", Hw, self.lfix)
         k, i = np.nonzero(fr)
-        self.q = np.bincount(self.lidx[k, i], weights=2 * hf[k, i], minlength=self.n)
-        self.const = float(np.einsum("ki,ki->", self.lfix, np.einsum("kij,kj->ki", H, self.lfix)))
+        self.q = np.bincount(self.lidx[k, i], weights=2 * hf[k, i], minlength=n)
 
-    def rows(self, pieces, W, bound):
-        """Rows ``W[k] @ coeffs(piece k) ≤ bound`` in the unknowns: (row, col, val, rhs).
+        # excess columns: one per vehicle and limit
+        self.a_max, self.j_max = a_max, j_max
+        ncol = n
+        self.ecol = {}
+        for key, lim in (("a", a_max), ("j", j_max)):
+            has = np.isfinite(lim)
+            col = np.full(V, -1)
+            col[has] = ncol + np.arange(int(has.sum()))
+            ncol += int(has.sum())
+            self.ecol[key] = col
+        self.ncol = ncol
 
-        ``W`` has shape ``(len(pieces), r, 6)`` and acts on the local quintic coefficients.
-        """
-        R = np.einsum("kri,kij->krj", W, self.M[pieces])  # on the local dofs
-        rhs = (bound - np.einsum("krj,kj->kr", R, self.lfix[pieces])).ravel()
-        li = np.broadcast_to(self.lidx[pieces][:, None, :], R.shape)
-        k, r, j = np.nonzero(li >= 0)
-        return k * W.shape[1] + r, li[k, r, j], R[k, r, j], rhs
+    # ---- pieces ----------------------------------------------------------------------------
+
+    def local_dofs(self, x: np.ndarray | None) -> np.ndarray:
+        if x is None:
+            return self.lval
+        return np.where(self.lidx >= 0, x[np.clip(self.lidx, 0, None)], self.lval)
 
     def coefficients(self, x: np.ndarray | None) -> np.ndarray:
         """Quintic coefficients of every piece for unknowns ``x`` (``None``: the paper's)."""
-        if x is None:
-            d = self.lval
-        else:
-            d = np.where(self.lidx >= 0, x[np.clip(self.lidx, 0, None)], self.lval)
-        return np.einsum("kij,kj->ki", self.M, d)
+        d = self.local_dofs(x)
+        c = np.einsum("kij,kj->ki", self.M, d)
+        c[:, 0] = d[:, 0] + self.ref
+        return c
+
+    def excess(self, x: np.ndarray | None, key: str) -> np.ndarray:
+        """``(V,)`` excess variable of every vehicle (0 where it has none, or for ``x=None``)."""
+        col = self.ecol[key]
+        out = np.zeros(self.V)
+        if x is not None and x.size == self.ncol:
+            has = col >= 0
+            out[has] = np.maximum(x[col[has]], 0.0)
+        return out
+
+    # ---- solves ----------------------------------------------------------------------------
+
+    def stationary(self) -> np.ndarray | None:
+        """The unconstrained optimum: ``P x = −q`` (banded Cholesky, half-bandwidth ≤ 5)."""
+        r, c, v = self._pr, self._pc, self._pv
+        up = r <= c
+        bw = int((c[up] - r[up]).max(initial=0))
+        ab = np.zeros((bw + 1, self.n))
+        np.add.at(ab, (bw + r[up] - c[up], c[up]), v[up])
+        try:
+            x = sla.solveh_banded(ab, -self.q, check_finite=False)
+        except (np.linalg.LinAlgError, ValueError):
+            try:
+                x = spla.spsolve(self._p_matrix(full=True), -self.q)
+            except RuntimeError:
+                return None
+        return x if np.all(np.isfinite(x)) else None
+
+    def _p_matrix(self, full: bool) -> sps.csc_matrix:
+        r, c, v = self._pr, self._pc, self._pv
+        if not full:
+            up = r <= c
+            r, c, v = r[up], c[up], v[up]
+        size = self.n if full else self.ncol
+        return sps.csc_matrix((v, (r, c)), shape=(size, size))
+
+    def solve(self, groups: list[_Group], solver: str) -> np.ndarray | None:
+        """The QP with the active rows of ``groups``; x with the excess columns, or None."""
+        rr, cc, vv, rhs = [], [], [], []
+        m = 0
+        for g in groups:
+            pa = np.flatnonzero(g.act.any(axis=1))
+            if pa.size == 0:
+                continue
+            kk, ri = np.nonzero(g.act[pa])
+            pieces = g.pk[pa]
+            R = np.matmul(g.sign * _bernstein_rows(self.h[pieces], g.der, g.m), self.M[pieces])
+            R = R[kk, ri]  # (rows, 6) on the local dofs
+            pc = pieces[kk]
+            b = g.bound[pa][kk] - np.einsum("rj,rj->r", R, self.lfix[pc])
+            li = self.lidx[pc]
+            r, j = np.nonzero(li >= 0)
+            rr.append(m + r)
+            cc.append(li[r, j])
+            vv.append(R[r, j])
+            nr = kk.size
+            if g.key is not None:  # ≤ lim + e
+                rr.append(m + np.arange(nr))
+                cc.append(self.ecol[g.key][self.pveh[pc]])
+                vv.append(np.full(nr, -1.0))
+            rhs.append(b)
+            m += nr
+        ne = self.ncol - self.n
+        rr.append(m + np.arange(ne))  # e ≥ 0
+        cc.append(self.n + np.arange(ne))
+        vv.append(np.full(ne, -1.0))
+        rhs.append(np.zeros(ne))
+        m += ne
+        A = sps.csc_matrix(
+            (np.concatenate(vv), (np.concatenate(rr), np.concatenate(cc))), shape=(m, self.ncol)
+        )
+        q = np.zeros(self.ncol)
+        q[: self.n] = self.q
+        for key, lim in (("a", self.a_max), ("j", self.j_max)):
+            has = self.ecol[key] >= 0
+            q[self.ecol[key][has]] = _PENALTY / lim[has]
+        x = _qp(self._p_matrix(full=False), q, A, np.concatenate(rhs), solver)
+        return x
 
 
 class SplineSmoother(Smoother):
@@ -230,6 +402,8 @@ class SplineSmoother(Smoother):
     ----------
     last_info
         ``tuple[SplineInfo, ...]`` of the last :meth:`trajectories` call, one per vehicle.
+    last_rounds
+        Number of solves of the last call (the first, unconstrained one included).
     """
 
     name = "spline"
@@ -254,198 +428,192 @@ class SplineSmoother(Smoother):
         if self.solver not in ("clarabel", "osqp"):
             raise ValueError(f"unknown solver {self.solver!r}; use 'clarabel' or 'osqp'")
         pieces, _ = paper_pieces(schedule)
-        paper = pieces.trajectories()
         p = schedule.problem
-        out, info = [], []
-        for i, veh in enumerate(p.vehicles):
-            traj, inf = self._vehicle(pieces, i, veh, paper[i])
-            out.append(traj)
-            info.append(inf)
-        self.last_info = tuple(info)
-        return tuple(out)
+        vehicles = p.vehicles
+        V = len(vehicles)
+        nan = np.nan
 
-    # ---- one vehicle -----------------------------------------------------------------------
+        def lim(attr):
+            if not self.limits:
+                return np.full(V, nan)
+            return np.array([nan if getattr(v, attr) is None else getattr(v, attr)
+                             for v in vehicles], dtype=float)
 
-    def _vehicle(self, pieces: Pieces, i: int, veh, paper_traj: Trajectory):
+        a_max, j_max = lim("a_max_mps2"), lim("j_max_mps3")
+        h_all = np.diff(np.append(pieces.knots_s, 0.0))
+        h_all[pieces.offsets[1:] - 1] = pieces.t_end_s - pieces.knots_s[pieces.offsets[1:] - 1]
+        paper_cost = np.add.reduceat(piece_jerk_cost(pieces.coeffs, h_all), pieces.offsets[:-1])
+
         t_start = time.perf_counter()
-        a, b = pieces.offsets[i], pieces.offsets[i + 1]
-        knots = pieces.vehicle_knots(i)
-        qp = _VehicleQP(
-            knots,
-            pieces.coeffs[a:b],
-            pieces.segment[a:b],
-            veh.path_length_m,
-            veh.v0_mps,
-            veh.a0_mps2,
+        vidx = np.arange(V)
+        res = self._optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max)
+        elapsed = np.full(V, time.perf_counter() - t_start)
+        if res is None:  # retry every vehicle alone
+            coeffs = np.zeros_like(pieces.coeffs)
+            ok = np.zeros(V, dtype=bool)
+            relaxed = np.zeros(V, dtype=bool)
+            for i in range(V):
+                t_i = time.perf_counter()
+                r1 = self._optimise(
+                    pieces, np.array([i]), vehicles, paper_cost[[i]], a_max[[i]], j_max[[i]]
+                )
+                elapsed[i] += time.perf_counter() - t_i
+                if r1 is not None:
+                    a, b = pieces.offsets[i], pieces.offsets[i + 1]
+                    coeffs[a:b], ok[i], relaxed[i] = r1[0], True, r1[1][0]
+        else:
+            coeffs, relaxed = res
+            ok = np.ones(V, dtype=bool)
+        self.last_info, out = _choose(
+            pieces, h_all, coeffs, ok, relaxed, vehicles, paper_cost, a_max, j_max, elapsed
         )
-        a_max = veh.a_max_mps2 if self.limits else None
-        j_max = veh.j_max_mps3 if self.limits else None
-        paper_cost = paper_traj.jerk_cost()
-        coeffs, status = self._optimise(qp, a_max, j_max, paper_cost)
-        elapsed = time.perf_counter() - t_start
+        return out
 
-        # choose: v ≥ 0 first, then within the limits, then the smaller excess, then ∫ j²
-        cands = [("paper", paper_traj)]
-        if coeffs is not None:
-            cands.insert(0, ("spline", Trajectory(knots, coeffs)))
-        scored = []
-        for src, traj in cands:
-            fig = _figures(traj, a_max, j_max)
-            excess = sum(
-                e / lim for e, lim in ((fig[3], a_max), (fig[4], j_max)) if lim is not None
-            )
-            within = excess <= _LIMIT_RTOL
-            key = (fig[0] < -V_TOL_MPS, not within, 0.0 if within else excess, fig[5])
-            scored.append((key, src, traj, fig))
-        if coeffs is not None and scored[0][0][0]:
-            status = "negative_speed"
-        _, src, traj, fig = min(scored, key=lambda item: item[0])
-        if src == "paper" and status in ("optimal", "limits_relaxed"):
-            status = "paper_better"
-        return traj, SplineInfo(
-            vehicle=veh.id,
-            source=src,
-            status=status,
-            jerk_cost=fig[5],
-            paper_jerk_cost=paper_cost,
-            min_speed_mps=fig[0],
-            peak_abs_a_mps2=fig[1],
-            peak_abs_j_mps3=fig[2],
-            a_excess_mps2=fig[3],
-            j_excess_mps3=fig[4],
-            solve_time_s=elapsed,
-        )
+    # ---- the fleet QP ----------------------------------------------------------------------
 
-    def _optimise(self, qp: _VehicleQP, a_max, j_max, paper_cost):
-        """Constraint generation over the Bernstein rows; returns (coeffs or None, status)."""
-        K = qp.K
+    def _optimise(self, pieces, vidx, vehicles, paper_cost, a_max, j_max):
+        """Constraint generation; ``(coeffs (P, 6), relaxed (V,))`` or None if a solve failed."""
+        qp = _FleetQP(pieces, vidx, vehicles, paper_cost, a_max, j_max)
+        P, h = qp.P, qp.h
         # v ≥ 0: per piece the fewest sub-intervals whose Bernstein test certifies the
         # paper's piece, so that the paper's trajectory stays a feasible point
-        m_v = np.full(K, self.subdivisions)
-        paper_c = qp.coefficients(None)
+        m_v = np.full(P, self.subdivisions)
         for m in (lv for lv in _LEVELS if lv >= self.subdivisions):
             rows = np.flatnonzero(m_v == m)
             if rows.size == 0 or m == _LEVELS[-1]:
                 break
-            b = np.einsum("kij,kj->ki", _bernstein_rows(qp.h[rows], 1, m), paper_c[rows])
+            b = _bernstein_values(qp.paper_coeffs[rows], h[rows], 1, m)
             m_v[rows[b.min(axis=1) < -_V_SLACK]] = 2 * m
-        # (derivative, sub-intervals per piece, sign, bound, excess key)
-        specs = [(1, m_v, -1.0, _V_SLACK, None)]
+        groups = []
+        for lv in np.unique(m_v):
+            pk = np.flatnonzero(m_v == lv)
+            groups.append(_Group(1, -1.0, None, int(lv), pk, np.full(pk.size, _V_SLACK),
+                                 np.zeros((pk.size, 5 * int(lv)), dtype=bool)))
         for der, lim, key in ((2, a_max, "a"), (3, j_max, "j")):
-            if lim is not None:
+            pk = np.flatnonzero(np.isfinite(lim[qp.pveh]))
+            if pk.size:
+                m = self.limit_subdivisions
                 for sg in (1.0, -1.0):
-                    specs.append((der, np.full(K, self.limit_subdivisions), sg, lim, key))
-        active = [np.zeros(K, dtype=bool) for _ in specs]
-        scale = 1.0 / max(paper_cost, 1e-12)
-        relaxed = False
-        excess = np.zeros(0)
-        x = None
-        # Most rows are slack at the optimum: solve with the rows of the pieces that were
-        # violated so far (a relaxation, so never worse than the paper), add the pieces the
-        # solution violates, repeat. It ends optimal for the full row set.
+                    groups.append(_Group(der, sg, key, m, pk, lim[qp.pveh[pk]],
+                                         np.zeros((pk.size, m * (6 - der)), dtype=bool)))
+        x = qp.stationary()
+        self.last_rounds = 1
+        if x is None:
+            return None
         for _ in range(_MAX_ROUNDS):
-            groups = []
-            for (der, ms, sg, bound, key), act in zip(specs, active):
-                for m in np.unique(ms[act]):
-                    groups.append((np.flatnonzero(act & (ms == m)), der, int(m), sg, bound, key))
-            if not relaxed:
-                x = self._solve(qp, groups, None, scale)
-                if x is None and len(specs) > 1:
-                    relaxed = True
-            if relaxed:
-                e = self._solve(qp, groups, "minimise_excess", scale, a_max=a_max, j_max=j_max)
-                if e is not None:
-                    excess = e[qp.n :]
-                    x = self._solve(
-                        qp, groups, "within_excess", scale, a_max=a_max, j_max=j_max, excess=excess
-                    )
-                else:
-                    x = None
-            if x is None:
-                return None, "qp_failed"
-            coeffs = qp.coefficients(x[: qp.n])
-            keys = [k for k, lim in (("a", a_max), ("j", j_max)) if lim is not None]
+            coeffs = qp.coefficients(x)
+            exc = {key: qp.excess(x, key)[qp.pveh] for key in ("a", "j")}
             grew = False
-            for (der, ms, sg, bound, key), act in zip(specs, active):
-                allowed = bound
-                tol = 1e-9 if key is None else 1e-9 * bound
-                if relaxed and key is not None:
-                    allowed = bound + excess[keys.index(key)] * (1 + 1e-6)
-                for m in np.unique(ms[~act]):
-                    rows = np.flatnonzero(~act & (ms == m))
-                    b = sg * np.einsum(
-                        "kij,kj->ki", _bernstein_rows(qp.h[rows], der, int(m)), coeffs[rows]
-                    )
-                    bad = rows[b.max(axis=1) > allowed + tol]
-                    if bad.size:
-                        act[bad] = True
-                        grew = True
+            for g in groups:
+                b = g.sign * _bernstein_values(coeffs[g.pk], h[g.pk], g.der, g.m)
+                if g.key is None:
+                    allowed, tol = g.bound, 1e-9
+                else:
+                    allowed = g.bound + exc[g.key][g.pk] * (1 + 1e-6)
+                    # an excess is minimised to 1e-4 of the limit, not to the solver's
+                    # precision (else the rows chase the excess for many rounds)
+                    tol = np.where(exc[g.key][g.pk] > 0, _EXCESS_RTOL, 1e-9) * g.bound
+                viol = (b > (allowed + tol)[:, None]) & ~g.act
+                if not viol.any():
+                    continue
+                grew = True
+                bad = viol.any(axis=1)
+                g.act |= viol
+                if g.key is not None:
+                    # a vehicle over its limit: its peak pieces all sit at lim + e, so add
+                    # whole pieces and their neighbours at once (far fewer rounds)
+                    wide = bad & (exc[g.key][g.pk] > 0)
+                    grown = wide.copy()
+                    pv = qp.pveh[g.pk]
+                    for d in range(1, _NEIGHBOURS + 1):  # same vehicle only
+                        same = (pv[:-d] == pv[d:]) & (g.pk[d:] - g.pk[:-d] == d)
+                        grown[:-d] |= wide[d:] & same
+                        grown[d:] |= wide[:-d] & same
+                    g.act[grown] = True
             if not grew:
                 break
-        return coeffs, "limits_relaxed" if relaxed else "optimal"
-
-    def _solve(self, qp, groups, mode, scale, a_max=None, j_max=None, excess=None):
-        """Assemble and solve; returns x (with the excess columns in relaxed modes) or None."""
-        keys = [k for k, lim in (("a", a_max), ("j", j_max)) if lim is not None] if mode else []
-        ncol = qp.n + len(keys)
-        rr, cc, vv, rhs = [], [], [], []
-        m = 0
-        for pieces, der, nsub, sign, bound, key in groups:
-            r, c, v, b = qp.rows(pieces, _bernstein_rows(qp.h[pieces], der, nsub) * sign, bound)
-            nrow = b.size
-            if key is not None and key in keys:  # |·| ≤ lim + e
-                rr.append(np.arange(nrow) + m)
-                cc.append(np.full(nrow, qp.n + keys.index(key)))
-                vv.append(np.full(nrow, -1.0))
-            rr.append(r + m)
-            cc.append(c)
-            vv.append(v)
-            rhs.append(b)
-            m += nrow
-        for j, key in enumerate(keys):  # e ≥ 0, and e ≤ e* in the second stage
-            lim = a_max if key == "a" else j_max
-            rows = [(-1.0, 0.0)]
-            if mode == "within_excess":
-                rows.append((1.0, excess[j] * (1 + 1e-6) + 1e-9 * lim))
-            for coef, bound in rows:
-                rr.append(np.array([m]))
-                cc.append(np.array([qp.n + j]))
-                vv.append(np.array([coef]))
-                rhs.append(np.array([bound]))
-                m += 1
-        if m == 0:  # no rows yet: the stationarity system P x = −q
-            try:
-                x = sps.linalg.spsolve(qp.P.tocsc(), -qp.q)
-            except RuntimeError:
+            x = qp.solve(groups, self.solver)
+            self.last_rounds += 1
+            if x is None:
                 return None
-            return x if np.all(np.isfinite(x)) else None
-        A = sps.coo_matrix(
-            (np.concatenate(vv), (np.concatenate(rr), np.concatenate(cc))), shape=(m, ncol)
-        ).tocsc()
-        b = np.concatenate(rhs)
-        # the cost in units of the paper's cost keeps the solver's tolerances meaningful
-        P = sps.block_diag([qp.P * scale, sps.csc_matrix((len(keys), len(keys)))]).tocsc()
-        q = np.concatenate([qp.q * scale, np.zeros(len(keys))])
-        if mode == "minimise_excess":
-            P = P * 1e-6
-            q = q * 1e-6
-            for j, key in enumerate(keys):
-                q[qp.n + j] = 1.0 / (a_max if key == "a" else j_max)
-        return _qp(P, q, A, b, self.solver)
+        relaxed = np.zeros(qp.V, dtype=bool)
+        for key, lim in (("a", a_max), ("j", j_max)):
+            with np.errstate(invalid="ignore"):
+                relaxed |= qp.excess(x, key) > _RELAXED_RTOL * np.nan_to_num(lim, nan=np.inf)
+        return qp.coefficients(x), relaxed
 
 
-def _figures(traj: Trajectory, a_max, j_max):
-    """(min v, peak |a|, peak |j|, a excess, j excess, ∫ j²) exactly."""
-    h = traj.durations_s
-    vlo, _ = piece_range(traj.coeffs, h, 1)
-    pa, pj = traj.peak_abs(2), traj.peak_abs(3)
-    ea = np.nan if a_max is None else max(0.0, pa - a_max)
-    ej = np.nan if j_max is None else max(0.0, pj - j_max)
-    return float(vlo.min()), pa, pj, ea, ej, float(piece_jerk_cost(traj.coeffs, h).sum())
+def _reduce(fn, values: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    return fn.reduceat(values, offsets[:-1])
+
+
+def _figures(coeffs: np.ndarray, h: np.ndarray, offsets: np.ndarray, a_max, j_max):
+    """Per vehicle, exactly: (min v, peak |a|, peak |j|, a excess, j excess, ∫ j²)."""
+    vlo, _ = piece_range(coeffs, h, 1)
+    alo, ahi = piece_range(coeffs, h, 2)
+    jlo, jhi = piece_range(coeffs, h, 3)
+    vmin = _reduce(np.minimum, vlo, offsets)
+    pa = _reduce(np.maximum, np.maximum(np.abs(alo), np.abs(ahi)), offsets)
+    pj = _reduce(np.maximum, np.maximum(np.abs(jlo), np.abs(jhi)), offsets)
+    cost = _reduce(np.add, piece_jerk_cost(coeffs, h), offsets)
+    with np.errstate(invalid="ignore"):
+        ea = np.where(np.isnan(a_max), np.nan, np.maximum(0.0, pa - a_max))
+        ej = np.where(np.isnan(j_max), np.nan, np.maximum(0.0, pj - j_max))
+    return vmin, pa, pj, ea, ej, cost
+
+
+def _score(fig, a_max, j_max):
+    """Sort keys per vehicle: (v < 0, not within limits, relative excess, ∫ j²)."""
+    vmin, _, _, ea, ej, cost = fig
+    excess = np.nan_to_num(ea / a_max) + np.nan_to_num(ej / j_max)
+    within = excess <= _LIMIT_RTOL
+    return vmin < -V_TOL_MPS, ~within, np.where(within, 0.0, excess), cost
+
+
+def _choose(pieces, h, coeffs, ok, relaxed, vehicles, paper_cost, a_max, j_max, elapsed):
+    """Per vehicle: v ≥ 0 first, then within the limits, then the smaller excess, then ∫ j²."""
+    offs = pieces.offsets
+    fs = _figures(coeffs, h, offs, a_max, j_max)
+    fp = _figures(pieces.coeffs, h, offs, a_max, j_max)
+    ks, kp = _score(fs, a_max, j_max), _score(fp, a_max, j_max)
+    info, out = [], []
+    for i, veh in enumerate(vehicles):
+        status = "limits_relaxed" if relaxed[i] else "optimal"
+        key_s = tuple(float(k[i]) for k in ks)
+        key_p = tuple(float(k[i]) for k in kp)
+        use_spline = bool(ok[i]) and key_s <= key_p
+        if not ok[i]:
+            status = "qp_failed"
+        elif key_s[0]:
+            status = "negative_speed"
+        elif not use_spline:
+            status = "paper_better"
+        fig = fs if use_spline else fp
+        src = offs[i], offs[i + 1]
+        c = coeffs[src[0] : src[1]] if use_spline else pieces.coeffs[src[0] : src[1]]
+        knots = pieces.vehicle_knots(i)
+        finite = np.all(np.isfinite(c))
+        out.append(Trajectory._trusted(knots, c) if finite else Trajectory(knots, c))
+        info.append(
+            SplineInfo(
+                vehicle=veh.id,
+                source="spline" if use_spline else "paper",
+                status=status,
+                jerk_cost=float(fig[5][i]),
+                paper_jerk_cost=float(fp[5][i]),
+                min_speed_mps=float(fig[0][i]),
+                peak_abs_a_mps2=float(fig[1][i]),
+                peak_abs_j_mps3=float(fig[2][i]),
+                a_excess_mps2=float(fig[3][i]),
+                j_excess_mps3=float(fig[4][i]),
+                solve_time_s=float(elapsed[i]),
+            )
+        )
+    return tuple(info), tuple(out)
 
 
 def _qp(P, q, A, b, solver: str):
-    """min ½xᵀPx + qᵀx s.t. Ax ≤ b; the solution or None."""
+    """min ½xᵀPx + qᵀx s.t. Ax ≤ b (``P`` upper triangle); the solution or None."""
     if solver == "clarabel":
         import clarabel
 
@@ -453,9 +621,7 @@ def _qp(P, q, A, b, solver: str):
         settings.verbose = False
         settings.tol_gap_abs = settings.tol_gap_rel = 1e-10
         settings.tol_feas = 1e-10
-        s = clarabel.DefaultSolver(
-            sps.triu(P).tocsc(), q, A, b, [clarabel.NonnegativeConeT(A.shape[0])], settings
-        )
+        s = clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(A.shape[0])], settings)
         sol = s.solve()
         if sol.status not in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
             return None
@@ -464,7 +630,7 @@ def _qp(P, q, A, b, solver: str):
 
     m = osqp.OSQP()
     m.setup(
-        sps.triu(P).tocsc(),
+        P,
         q,
         A,
         np.full(A.shape[0], -np.inf),
