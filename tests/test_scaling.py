@@ -65,7 +65,8 @@ class _StoppedExecutor(scaling.SerialExecutor):
 def test_dask_matches_serial(tmp_path):
     pytest.importorskip("distributed", reason="dask.distributed is not installed")
     common = ["--quick", "--formulations", "lp,qp,milp,lp:highs", "--agvs", "2,6",
-              "--seeds", "0,1", "--repeats", "1", "--no-progress"]
+              "--seeds", "0,1", "--repeats", "1", "--no-progress",
+              "--time-limit", "120"]  # generous: a loaded machine must not change statuses
     scaling.main([*common, "--out", str(tmp_path / "serial")])
     scaling.main([*common, "--out", str(tmp_path / "dask"), "--workers", "2"])
     key = ["scenario", "formulation", "n_agvs", "seed"]
