@@ -793,6 +793,20 @@ class TMS:
                                     fallback=False, **kw)
                     except (InfeasibleError, SolverError):
                         continue
+            # Neither rule gives a feasible order (e.g. a precedence cycle after a new
+            # assignment): let the exact MILP look for one within part of the period.
+            from .api import solve
+
+            try:
+                exact = solve(problem, "milp", fallback=False,
+                              time_limit_s=max(0.5 * self.period_s, 0.05))
+            except (InfeasibleError, SolverError):
+                exact = None
+            if exact is not None and exact.ok:
+                try:
+                    return smooth(exact, self.smoother, **self.smoother_options)
+                except SolverError:
+                    pass
         return plan(problem, self.formulation, self.smoother, **kw)
 
     def _activate(self, t_s, states, problem, result, keys, s_now) -> ActivePlan:
