@@ -171,8 +171,17 @@ def _cmd_demo(args) -> int:
     print(f"plan status: {result.status}")
     over = sorted({v.vehicle for v in result.report.limit_violations})
     if over:
-        print(f"  {len(over)} of {problem.n_vehicles} vehicles exceed their a_max/j_max "
-              "(a minimum-time schedule is bang-bang; see issue 6 / `--smoother spline`)")
+        print(f"  {len(over)} of {problem.n_vehicles} vehicles exceed their a_max/j_max: a "
+              "minimum-time schedule is bang-bang (rest to v_max in one segment)")
+        drivable = plan(problem, "lp", "spline",
+                        formulation_options={"kinematic": True, "lexicographic": True})
+        m = drivable.metrics()
+        print(f"drivable variant (lp kinematic + lexicographic, spline smoother): status "
+              f"{drivable.status}, mean travel time {drivable.schedule.mean_travel_time_s:.3f} s "
+              f"(+{100 * (drivable.schedule.mean_travel_time_s / s.mean_travel_time_s - 1):.1f} "
+              f"%), peak |a| {m.peak_abs_a_mps2.max():.3f} m/s², peak |j| "
+              f"{m.peak_abs_j_mps3.max():.3f} m/s³, {1e3 * drivable.smooth_time_s:.0f} ms "
+              "smoothing")
     if args.output:
         result.to_json(args.output, indent=1)
         print(f"wrote {args.output}")
