@@ -253,16 +253,7 @@ def plot_kinematics(plans, vehicle, axes=None, *, derivatives=(1, 2, 3), step1: 
     i = p.vehicle_index(vehicle) if isinstance(vehicle, str) else int(vehicle)
     veh = p.vehicles[i]
     derivatives = tuple(derivatives)
-    if axes is None:
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(10, 2.3 * len(derivatives) + 0.4), layout="constrained")
-        axes = fig.subplots(len(derivatives), 1, sharex=True, squeeze=False)[:, 0]
-    else:
-        axes = list(axes)
-        if len(axes) != len(derivatives):
-            raise ValueError(f"need {len(derivatives)} axes, got {len(axes)}")
-        fig = axes[0].figure
+    fig, axes = _stacked_axes(axes, len(derivatives), width_in=10, row_in=2.3, extra_in=0.4)
     limit_of = {2: veh.a_max_mps2, 3: veh.j_max_mps3}
     for ax, k in zip(axes, derivatives):
         if k == 1 and step1:
@@ -330,16 +321,7 @@ def plot_segment_maneuvers(L, T, v0=0.0, a0=0.0, vT=0.0, aT=0.0, axes=None, *,
     from .smoothing.trajectory import Trajectory
 
     derivatives = tuple(derivatives)
-    if axes is None:
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(7, 2.4 * len(derivatives) + 0.5), layout="constrained")
-        axes = fig.subplots(len(derivatives), 1, sharex=True, squeeze=False)[:, 0]
-    else:
-        axes = list(axes)
-        if len(axes) != len(derivatives):
-            raise ValueError(f"need {len(derivatives)} axes, got {len(axes)}")
-        fig = axes[0].figure
+    fig, axes = _stacked_axes(axes, len(derivatives), width_in=7, row_in=2.4, extra_in=0.5)
     curves = []
     c_ff = fixfix.coefficients(L, T, v0, a0, vT, aT)
     ff = Trajectory([0.0, T], c_ff)
@@ -408,3 +390,16 @@ def plot_mission_times(n_agvs, mission_time_s, ax=None, *, label: str | None = N
     if label is not None or np.any(~ok):
         ax.legend(fontsize=8)
     return fig
+
+
+def _stacked_axes(axes, n: int, *, width_in: float, row_in: float, extra_in: float):
+    """``n`` axes stacked with a shared time axis: the caller's, or a new figure's."""
+    if axes is None:
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(width_in, row_in * n + extra_in), layout="constrained")
+        return fig, fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+    axes = list(axes)
+    if len(axes) != n:
+        raise ValueError(f"need {n} axes, got {len(axes)}")
+    return axes[0].figure, axes
