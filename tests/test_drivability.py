@@ -36,10 +36,17 @@ def jump_accel(schedule) -> float:
 
 
 def test_one_stage_lp_jump_breaks_a_max_lexicographic_does_not():
+    from traffic_opt.precedence import constructive_speeds, heuristic_order
+
     p = graded_crossing()
-    one = to.solve(p, "lp")
+    lp = to.solve(p, "lp")
+    # The one-stage LP is degenerate: which optimal vertex a solver returns is arbitrary.
+    # The constructive schedule (the whole wait in the segment before the zone) is one of
+    # its optima, so the one-stage objective cannot tell the jump from a drivable wait.
+    order = heuristic_order(p)
+    one = to.Schedule(p, "optimal", speed_mps=constructive_speeds(p, order), order_first=order)
+    assert one.mean_travel_time_s == pytest.approx(lp.mean_travel_time_s, rel=1e-6)
     lex = to.solve(p, "lp", lexicographic=True)
-    # the one-stage LP puts the whole wait into one slow segment between full-speed ones
     assert jump_accel(one) > A_MAX
     assert jump_accel(lex) < 0.8 * A_MAX
     plan_one = to.smooth(one, "spline")

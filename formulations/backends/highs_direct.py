@@ -76,7 +76,8 @@ def solve(program: LinearProgram, *, time_limit_s=None, verbose=False) -> Linear
     lp.a_matrix_.start_ = a.indptr.astype(np.int32)
     lp.a_matrix_.index_ = a.indices.astype(np.int32)
     lp.a_matrix_.value_ = a.data.astype(float)
-    if program.integer is not None and np.any(program.integer):
+    integer = program.integer is not None and bool(np.any(program.integer))
+    if integer:
         lp.integrality_ = [
             highspy.HighsVarType.kInteger if flag else highspy.HighsVarType.kContinuous
             for flag in program.integer
@@ -86,6 +87,10 @@ def solve(program: LinearProgram, *, time_limit_s=None, verbose=False) -> Linear
     h.setOptionValue("output_flag", bool(verbose))
     limit = highspy.kHighsInf if time_limit_s is None else float(time_limit_s)
     h.setOptionValue("time_limit", limit)
+    # Presolve costs more than it saves on these LPs (dense prefix-sum rows): measured with
+    # the same optima, off is 7x faster on 30 crossing vehicles (6.2 → 0.9 ms) and 6x on the
+    # 30-AGV jam (169 → 28 ms). MILPs keep it: their search needs the reductions.
+    h.setOptionValue("presolve", "on" if integer else "off")
     h.passModel(lp)
     t1 = time.perf_counter()
     h.run()
@@ -95,7 +100,7 @@ def solve(program: LinearProgram, *, time_limit_s=None, verbose=False) -> Linear
     info = h.getInfo()
     x = None
     gap = float("nan")
-    if program.integer is not None and np.any(program.integer):
+    if integer:
         gap = float(info.mip_gap)
     if info.primal_solution_status == 2:  # kSolutionStatusFeasible
         x = np.array(h.getSolution().col_value)
