@@ -63,25 +63,13 @@ def _instance() -> highspy.Highs:
 def solve(program: LinearProgram, *, time_limit_s=None, verbose=False) -> LinearResult:
     t0 = time.perf_counter()
     a = program.a.tocsc()
-    lp = highspy.HighsLp()
-    lp.num_col_ = program.n_variables
-    lp.num_row_ = program.n_constraints
-    lp.col_cost_ = np.asarray(program.c, dtype=float)
-    lp.col_lower_ = np.asarray(program.lo, dtype=float)
-    lp.col_upper_ = np.asarray(program.hi, dtype=float)
     inf = highspy.kHighsInf
-    lp.row_lower_ = np.where(np.isfinite(program.row_lo), program.row_lo, -inf)
-    lp.row_upper_ = np.where(np.isfinite(program.row_hi), program.row_hi, inf)
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = a.indptr.astype(np.int32)
-    lp.a_matrix_.index_ = a.indices.astype(np.int32)
-    lp.a_matrix_.value_ = a.data.astype(float)
     integer = program.integer is not None and bool(np.any(program.integer))
-    if integer:
-        lp.integrality_ = [
-            highspy.HighsVarType.kInteger if flag else highspy.HighsVarType.kContinuous
-            for flag in program.integer
-        ]
+    integrality = (
+        np.asarray(program.integer, dtype=np.int32)  # 1 = HighsVarType.kInteger
+        if integer
+        else np.zeros(program.n_variables, dtype=np.int32)
+    )
     h = _instance()
     h.resetOptions()
     h.setOptionValue("output_flag", bool(verbose))
@@ -91,7 +79,25 @@ def solve(program: LinearProgram, *, time_limit_s=None, verbose=False) -> Linear
     # the same optima, off is 7x faster on 30 crossing vehicles (6.2 → 0.9 ms) and 6x on the
     # 30-AGV jam (169 → 28 ms). MILPs keep it: their search needs the reductions.
     h.setOptionValue("presolve", "on" if integer else "off")
-    h.passModel(lp)
+    # The array overload of passModel: numpy buffers go straight in (assigning the fields of
+    # a HighsLp copies element by element, 4x slower on the 30-AGV jam).
+    h.passModel(
+        program.n_variables,
+        program.n_constraints,
+        a.nnz,
+        int(highspy.MatrixFormat.kColwise),
+        int(highspy.ObjSense.kMinimize),
+        0.0,
+        np.ascontiguousarray(program.c, dtype=float),
+        np.ascontiguousarray(program.lo, dtype=float),
+        np.ascontiguousarray(program.hi, dtype=float),
+        np.where(np.isfinite(program.row_lo), program.row_lo, -inf),
+        np.where(np.isfinite(program.row_hi), program.row_hi, inf),
+        a.indptr.astype(np.int32),
+        a.indices.astype(np.int32),
+        a.data.astype(float),
+        integrality,
+    )
     t1 = time.perf_counter()
     h.run()
     t2 = time.perf_counter()
