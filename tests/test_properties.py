@@ -1,3 +1,4 @@
+
 """Property-based tests (issue 9) on random crossing-lane and random warehouse problems.
 
 Each property is checked independently of the code under test where it can be: segment
@@ -19,12 +20,14 @@ from __future__ import annotations
 
 import json
 import os
+from functools import partial
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from numpy.polynomial import polynomial as npoly
+from strategies import crossing_problems as _crossing_problems
 
 import formulations
 import traffic_opt as to
@@ -48,23 +51,7 @@ SPEED_TOL = 1e-9  # v(t) >= -SPEED_TOL
 # ---- problem generators ---------------------------------------------------------------------
 
 
-@st.composite
-def crossing_problems(draw):
-    n = draw(st.integers(2, 6))
-    lanes = (n + 1) // 2
-    spacing = draw(st.floats(2.0, 5.0))
-    seg = draw(st.floats(0.5, 2.0))
-    need = int(np.ceil(((lanes - 1) * spacing + 2 * (1.3 + seg)) / seg)) + 1
-    return crossing_lanes(
-        n,
-        n_segments=draw(st.integers(need, need + 10)),
-        segment_length_m=seg,
-        lane_spacing_m=spacing,
-        v_min_mps=draw(st.floats(0.01, 0.3)),
-        v_max_mps=draw(st.floats(0.5, 2.0)),
-        release_spread_s=draw(st.floats(0.0, 8.0)),
-        seed=draw(st.integers(0, 10_000)),
-    )
+crossing_problems = partial(_crossing_problems, 2, 6, 10)
 
 
 @st.composite

@@ -5,11 +5,13 @@ import json
 import random
 import subprocess
 import sys
+from functools import partial
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from strategies import crossing_problems as _crossing_problems
 
 import traffic_opt as to
 from traffic_opt.synthetic import crossing_lanes
@@ -17,23 +19,7 @@ from traffic_opt.synthetic import crossing_lanes
 FAST = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
-@st.composite
-def crossing_problems(draw):
-    n = draw(st.integers(1, 8))
-    lanes = max((n + 1) // 2, 1)
-    spacing = draw(st.floats(2.0, 5.0))
-    seg = draw(st.floats(0.5, 2.0))
-    need = int(np.ceil(((lanes - 1) * spacing + 2 * (1.3 + seg)) / seg)) + 1
-    return crossing_lanes(
-        n,
-        n_segments=draw(st.integers(need, need + 15)),
-        segment_length_m=seg,
-        lane_spacing_m=spacing,
-        v_min_mps=draw(st.floats(0.01, 0.3)),
-        v_max_mps=draw(st.floats(0.5, 2.0)),
-        release_spread_s=draw(st.floats(0.0, 8.0)),
-        seed=draw(st.integers(0, 10_000)),
-    )
+crossing_problems = partial(_crossing_problems, 1, 8, 15)
 
 
 @FAST
