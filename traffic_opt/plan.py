@@ -84,13 +84,18 @@ class Plan:
         """Per-vehicle drivability figures as a pandas DataFrame.
 
         Columns: vehicle, travel_time_s, peak_abs_a_mps2, peak_abs_j_mps3, jerk_cost
-        (∫ j² dt, m²/s⁵), a_max_mps2, j_max_mps3.
+        (∫ j² dt, m²/s⁵), first_order_peak_a_mps2 (the peak |a| of a first-order speed loop
+        with a 0.2 s time constant tracking the raw Step-1 profile, for comparison: the
+        paper's robot saw about 3× higher peaks without smoothing), a_max_mps2, j_max_mps3.
         """
         import pandas as pd
 
+        from .smoothing.metrics import first_order_peak_accel
+
         p = self.problem
+        lag = first_order_peak_accel(self.schedule, tau_s=0.2)
         rows = []
-        for v, traj in zip(p.vehicles, self.trajectories):
+        for i, (v, traj) in enumerate(zip(p.vehicles, self.trajectories)):
             rows.append(
                 {
                     "vehicle": v.id,
@@ -98,6 +103,7 @@ class Plan:
                     "peak_abs_a_mps2": traj.peak_abs(2),
                     "peak_abs_j_mps3": traj.peak_abs(3),
                     "jerk_cost": traj.jerk_cost(),
+                    "first_order_peak_a_mps2": float(lag[i]),
                     "a_max_mps2": np.nan if v.a_max_mps2 is None else v.a_max_mps2,
                     "j_max_mps3": np.nan if v.j_max_mps3 is None else v.j_max_mps3,
                 }
