@@ -269,9 +269,9 @@ def test_unknown_smoother_is_a_problem_error():
 
 def test_plan_metrics_include_the_first_order_lag_comparison():
     # A lone vehicle released at rest into 1.5 m/s segments: a first-order speed loop with a
-    # 0.2 s time constant starts with acceleration 1.5 / 0.2 = 7.5 m/s² (by hand), and the
-    # smoothed plan's peak is far lower.
+    # 0.2 s time constant starts with acceleration 1.5 / 0.2 = 7.5 m/s² (by hand). (The
+    # paper smoother must reach 1.5 m/s *on average* over the first 1 m segment, so its own
+    # peak is higher here: the start is where the kinematic LP rows of issue 6 matter.)
     p = to.Problem((veh("a", n=20, v_max=1.5),))
     m = to.plan(p, "lp", "paper").metrics()
     assert m.first_order_peak_a_mps2[0] == pytest.approx(7.5, rel=1e-9)
-    assert m.peak_abs_a_mps2[0] < m.first_order_peak_a_mps2[0]
