@@ -16,7 +16,7 @@ from traffic_opt.registry import Registry
 
 from .base import Formulation
 
-__all__ = ["Formulation", "available", "get", "register"]
+__all__ = ["Formulation", "available", "create", "get", "register"]
 
 _registry = Registry(
     "formulation",
@@ -31,5 +31,6 @@ _registry = Registry(
 _REGISTRY = _registry.entries  # the one place that knows the names
 
 get = _registry.get
+create = _registry.create
 available = _registry.available
 register = _registry.register

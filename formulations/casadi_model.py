@@ -370,6 +370,12 @@ def warm_start_point(
     return WarmStart(x0, verified(problem, "warm_start", x0, order_first), "lp", status, msg)
 
 
+def require_ipopt(formulation: str, backend: str | None) -> None:
+    """qp and nlp solve through CasADi's IPOPT only; reject any other backend name."""
+    if backend not in (None, "ipopt"):
+        raise ValueError(f"{formulation} supports backend 'ipopt' only, got {backend!r}")
+
+
 def remaining(deadline: float | None) -> float | None:
     """Seconds left before ``deadline`` (a ``perf_counter`` value), or ``None``."""
     if deadline is None:

@@ -51,6 +51,7 @@ from .casadi_model import (
     free_flow_point,
     order_from_x,
     remaining,
+    require_ipopt,
     run_ipopt,
     to_dm,
     verified,
@@ -117,8 +118,7 @@ class NLP(Formulation):
         self.tol = tol
 
     def _solve(self, problem: Problem, *, warm_start=None, order=None) -> Schedule:
-        if self.backend not in (None, "ipopt"):
-            raise ValueError(f"nlp supports backend 'ipopt' only, got {self.backend!r}")
+        require_ipopt(self.name, self.backend)
         if self.ordering not in _ORDERS:
             raise ValueError(f"nlp ordering must be one of {_ORDERS}, got {self.ordering!r}")
         if not (np.isfinite(self.weight) and self.weight >= 0):

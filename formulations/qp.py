@@ -53,6 +53,7 @@ from .casadi_model import (
     order_from_x,
     order_lp_point,
     remaining,
+    require_ipopt,
     run_ipopt,
     verified,
     warm_start_point,
@@ -107,8 +108,7 @@ class QP(Formulation):
         self.tol = tol
 
     def _solve(self, problem: Problem, *, warm_start=None, order=None) -> Schedule:
-        if self.backend not in (None, "ipopt"):
-            raise ValueError(f"qp supports backend 'ipopt' only, got {self.backend!r}")
+        require_ipopt(self.name, self.backend)
         if self.start not in ("lp", "free_flow"):
             raise ValueError(f"qp start must be 'lp' or 'free_flow', got {self.start!r}")
         t_start = time.perf_counter()

@@ -4,17 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_formulations_catalogue import chain, veh  # the hand-solved cases, in one place
 
 import traffic_opt as to
 from formulations.casadi_model import IPOPT_STATUS, build_model, order_from_x
 from formulations.qp import QP
 from traffic_opt.precedence import constructive_speeds, heuristic_order
 from traffic_opt.synthetic import crossing_lanes
-
-
-def veh(vid, n, release=0.0, v_max=1.0, v_min=0.1):
-    return to.Vehicle(vid, [1.0] * n, [v_min] * n, [v_max] * n, release_time_s=release)
-
 
 PROBLEMS = [
     (n, seg, spread, seed)
@@ -120,18 +116,6 @@ def test_qp_params_and_bad_backend():
     assert QP(backend="snopt").solve(problem).status == to.Status.ERROR
     unpolished = QP(polish=False).solve(problem)
     assert to.verify(problem, unpolished).ok
-
-
-def chain():
-    # See test_formulations_catalogue.chain: heuristic 26/3 s, optimum 25/3 s.
-    return to.Problem(
-        (veh("a", 8), veh("b", 8), veh("c", 8)),
-        (
-            to.Conflict(("a", "b"), ((1, 1), (2, 2))),
-            to.Conflict(("b", "c"), ((3, 3), (4, 4))),
-            to.Conflict(("a", "c"), ((5, 6), (5, 5))),
-        ),
-    )
 
 
 def test_lp_start_keeps_order_free_flow_start_finds_better_one():

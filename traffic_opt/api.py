@@ -23,14 +23,7 @@ def _formulation(formulation, options: dict):
     import formulations
 
     if isinstance(formulation, str):
-        try:
-            cls = formulations.get(formulation)
-        except KeyError as exc:
-            raise ProblemError(exc.args[0], "formulation") from None
-        try:
-            return cls(**options)
-        except TypeError as exc:
-            raise ProblemError(f"bad option for formulation {formulation!r}: {exc}") from None
+        return formulations.create(formulation, options)
     if isinstance(formulation, formulations.Formulation):
         if options:
             import copy
@@ -208,14 +201,7 @@ def smooth(schedule: Schedule, smoother="paper", **options) -> Plan:
 
     if isinstance(smoother, str):
         name = smoother
-        try:
-            cls = smoothing.get(smoother)
-        except KeyError as exc:
-            raise ProblemError(exc.args[0], "smoother") from None
-        try:
-            model = cls(**options)
-        except TypeError as exc:
-            raise ProblemError(f"bad option for smoother {smoother!r}: {exc}") from None
+        model = smoothing.create(smoother, options)
     else:
         model = smoother
         name = getattr(model, "name", type(model).__name__)

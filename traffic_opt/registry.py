@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import importlib
 
+from .errors import ProblemError
+
 
 class Registry:
     """Classes of one kind (``base``) under user-facing names.
@@ -40,6 +42,21 @@ class Registry:
             entry = getattr(importlib.import_module(module), cls)
             self.entries[name] = entry
         return entry
+
+    def create(self, name: str, options: dict):
+        """An instance of the class registered under ``name``, built with ``options``.
+
+        Bad input is a :class:`ProblemError` naming the field (``formulation``, ``smoother``):
+        an unknown name, or options the class does not take.
+        """
+        try:
+            cls = self.get(name)
+        except KeyError as exc:
+            raise ProblemError(exc.args[0], self.kind) from None
+        try:
+            return cls(**options)
+        except TypeError as exc:
+            raise ProblemError(f"bad option for {self.kind} {name!r}: {exc}") from None
 
     def available(self) -> list[str]:
         """Names whose classes can be imported, sorted."""

@@ -15,7 +15,7 @@ from __future__ import annotations
 from ..registry import Registry
 from .base import Smoother
 
-__all__ = ["Smoother", "available", "get", "register"]
+__all__ = ["Smoother", "available", "create", "get", "register"]
 
 _registry = Registry(
     "smoother",
@@ -29,5 +29,6 @@ _registry = Registry(
 _REGISTRY = _registry.entries  # the one place that knows the names
 
 get = _registry.get
+create = _registry.create
 available = _registry.available
 register = _registry.register
