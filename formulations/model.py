@@ -77,18 +77,29 @@ def order_constraints(
 
     exit_first + clearance + margin ≤ entry_second, one row per conflict.
     """
-    ct = conflict_times(problem)
     side = first_side(problem, order_first)
-    if problem.n_conflicts == 0:
+    C = problem.n_conflicts
+    if C == 0:
         return sp.csr_matrix((0, problem.n_segments)), np.zeros(0)
-    # Select per row the side's matrix: stack both and pick rows.
-    c = np.arange(problem.n_conflicts)
-    exit_first = sp.vstack([ct.exit[0], ct.exit[1]]).tocsr()[c + side * problem.n_conflicts]
-    entry_second = sp.vstack([ct.entry[0], ct.entry[1]]).tocsr()[
-        c + (1 - side) * problem.n_conflicts
-    ]
-    a = (exit_first - entry_second).tocsr()
-    b = ct.release[c, 1 - side] - ct.release[c, side] - problem.clearance_time_s - margin_s
+    # Row c is +ℓ on the first vehicle's segments before its exit and −ℓ on the second's
+    # before its entry: both prefixes written straight into one CSR matrix (no stacking and
+    # row selection, which dominated the build on thousands of zones).
+    c = np.arange(C)
+    veh = problem.conflict_vehicles
+    seg = problem.conflict_segments
+    vf, vs = veh[c, side], veh[c, 1 - side]
+    n_f, n_s = seg[c, side, 1] + 1, seg[c, 1 - side, 0]
+    count = n_f + n_s
+    indptr = np.concatenate(([0], np.cumsum(count)))
+    within = np.arange(indptr[-1]) - np.repeat(indptr[:-1], count)
+    first_part = within < np.repeat(n_f, count)
+    base = np.where(first_part, np.repeat(problem.offsets[vf], count),
+                    np.repeat(problem.offsets[vs] - n_f, count))
+    cols = base + within
+    vals = np.where(first_part, 1.0, -1.0) * problem.length_m[cols]
+    a = sp.csr_matrix((vals, cols, indptr), shape=(C, problem.n_segments))
+    rel = problem.release_time_s
+    b = rel[vs] - rel[vf] - problem.clearance_time_s - margin_s
     return a, b
 
 
@@ -230,29 +241,61 @@ def kinematic_constraints(
             vals += np.concatenate((np.full(k.size, 2.0), -r1[k - 1], -r1[k - 1])).tolist()
             rhs += [0.0] * k.size
             r += k.size
-        a = MIN_JERK_ACCEL_SHARE * a_max
         jm = getattr(v, "j_max_mps3", None)
-        jerk = None if jm is None else MIN_JERK_JERK_SHARE * jm
-        s = v.segment_start_m
-        # Start: Σ_{j≤k} ℓ_j x_j ≥ t_min(S_{k+1}); only rows that bind beyond v_max.
-        t_start = _min_travel_time(
-            s[1:], v.v0_mps, a, jerk if v.a0_mps2 == 0.0 else None
-        )
-        free_start = np.cumsum(v.length_m / v.v_max_mps)
-        for k in np.flatnonzero(t_start > free_start + 1e-12):
-            rows += [r] * (k + 1)
-            cols += list(range(off, off + k + 1))
-            vals += list(-v.length_m[: k + 1])
-            rhs.append(-float(t_start[k]))
-            r += 1
-        # End: Σ_{j≥k} ℓ_j x_j ≥ t_min(S_n − S_k) from rest (time reversal of a stop).
-        t_end = _min_travel_time(s[-1] - s[:-1], 0.0, a, jerk)
-        free_end = np.cumsum((v.length_m / v.v_max_mps)[::-1])[::-1]
-        for k in np.flatnonzero(t_end > free_end + 1e-12):
-            rows += [r] * (n - k)
-            cols += list(range(off + k, off + n))
-            vals += list(-v.length_m[k:])
-            rhs.append(-float(t_end[k]))
-            r += 1
+        r = _end_rows(v, off, MIN_JERK_ACCEL_SHARE * a_max,
+                      None if jm is None else MIN_JERK_JERK_SHARE * jm, r, rows, cols, vals, rhs)
+    a_mat = sp.csr_matrix((vals, (rows, cols)), shape=(r, problem.n_segments))
+    return a_mat, np.array(rhs, dtype=float)
+
+
+def _end_rows(v, off, a, jerk, r, rows, cols, vals, rhs) -> int:
+    """Append the start and end rows of one vehicle (acceleration ``a``, jerk ``jerk``);
+    returns the next row number."""
+    n = v.n_segments
+    s = v.segment_start_m
+    # Start: Σ_{j≤k} ℓ_j x_j ≥ t_min(S_{k+1}); only rows that bind beyond v_max.
+    t_start = _min_travel_time(s[1:], v.v0_mps, a, jerk if v.a0_mps2 == 0.0 else None)
+    free_start = np.cumsum(v.length_m / v.v_max_mps)
+    for k in np.flatnonzero(t_start > free_start + 1e-12):
+        rows += [r] * (k + 1)
+        cols += list(range(off, off + k + 1))
+        vals += list(-v.length_m[: k + 1])
+        rhs.append(-float(t_start[k]))
+        r += 1
+    # End: Σ_{j≥k} ℓ_j x_j ≥ t_min(S_n − S_k) from rest (time reversal of a stop).
+    t_end = _min_travel_time(s[-1] - s[:-1], 0.0, a, jerk)
+    free_end = np.cumsum((v.length_m / v.v_max_mps)[::-1])[::-1]
+    for k in np.flatnonzero(t_end > free_end + 1e-12):
+        rows += [r] * (n - k)
+        cols += list(range(off + k, off + n))
+        vals += list(-v.length_m[k:])
+        rhs.append(-float(t_end[k]))
+        r += 1
+    return r
+
+
+def necessary_kinematic_constraints(
+    problem: Problem, a_max_default_mps2: float | None = None
+) -> tuple[sp.csr_matrix, np.ndarray]:
+    """Rows ``A x ≤ b`` that *every* drivable plan satisfies: a relaxation, for lower bounds.
+
+    A trajectory with ``|a| ≤ a_max`` (and ``|j| ≤ j_max`` from a start at rest with zero
+    acceleration) that starts at ``v0`` needs at least the time of full acceleration to
+    reach any distance, and at least the time of a full stop to cover the rest of its path
+    to the goal at rest. These are the start and end rows of :func:`kinematic_constraints`
+    with the whole limits instead of the min-jerk shares, and without the ratio and notch
+    rows (which are sufficient conditions, not necessary ones). Added to the one-stage LP
+    with a fixed crossing order, they give a lower bound on the mean travel time of *any*
+    plan with that order whose smoothed trajectories keep within the limits
+    (``benchmarks.drivability``).
+    """
+    rows, cols, vals, rhs = [], [], [], []
+    r = 0
+    for i, v in enumerate(problem.vehicles):
+        a_max = v.a_max_mps2 if v.a_max_mps2 is not None else a_max_default_mps2
+        if a_max is None:
+            continue
+        r = _end_rows(v, int(problem.offsets[i]), a_max, getattr(v, "j_max_mps3", None), r,
+                      rows, cols, vals, rhs)
     a_mat = sp.csr_matrix((vals, (rows, cols)), shape=(r, problem.n_segments))
     return a_mat, np.array(rhs, dtype=float)

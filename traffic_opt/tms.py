@@ -252,44 +252,41 @@ def fcfs_order(problem: Problem) -> np.ndarray:
     vehicle with the earlier free-flow entry goes first, unless the other is inside one of
     its zones (range from segment 0), which then goes first.
     """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     C = problem.n_conflicts
-    first = np.empty(C, dtype=int)
     if C == 0:
-        return first
+        return np.empty(0, dtype=int)
     veh = problem.conflict_vehicles
     seg = problem.conflict_segments
     entry = problem.free_flow_times()[problem.conflict_time_indices()[:, :, 0]]
     inside = seg[:, :, 0] == 0
-    parent = np.arange(C)
-
-    def find(x):
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
+    # Encounters: connected components of "same pair, ranges touching on both vehicles",
+    # with every within-pair candidate couple generated at once (zones sorted by pair).
     pair = veh[:, 0] * problem.n_vehicles + veh[:, 1]
     order = np.argsort(pair, kind="stable")
-    bounds = np.flatnonzero(np.diff(pair[order])) + 1
-    for grp in np.split(order, bounds):
-        if grp.size < 2:
-            continue
-        sa, sb = seg[grp, 0], seg[grp, 1]
-        touch = ((sa[:, None, 0] <= sa[None, :, 1] + 1) & (sa[None, :, 0] <= sa[:, None, 1] + 1)
-                 & (sb[:, None, 0] <= sb[None, :, 1] + 1) & (sb[None, :, 0] <= sb[:, None, 1] + 1))
-        for i, j in zip(*np.nonzero(np.triu(touch, 1))):
-            ri, rj = find(grp[i]), find(grp[j])
-            if ri != rj:
-                parent[rj] = ri
-    root = np.array([find(c) for c in range(C)])
+    ps = pair[order]
+    start = np.flatnonzero(np.r_[True, ps[1:] != ps[:-1]])
+    size = np.diff(np.r_[start, C])
+    grp_start = np.repeat(start, size)  # per sorted zone: its group's first position
+    grp_size = np.repeat(size, size)
+    n_cand = grp_size - (np.arange(C) - grp_start) - 1  # later members of the same group
+    i = np.repeat(np.arange(C), n_cand)
+    j = i + 1 + (np.arange(i.size) - np.repeat(np.cumsum(n_cand) - n_cand, n_cand))
+    zi, zj = order[i], order[j]
+    sa, sb = seg[:, 0], seg[:, 1]
+    touch = ((sa[zi, 0] <= sa[zj, 1] + 1) & (sa[zj, 0] <= sa[zi, 1] + 1)
+             & (sb[zi, 0] <= sb[zj, 1] + 1) & (sb[zj, 0] <= sb[zi, 1] + 1))
+    graph = coo_matrix((np.ones(int(touch.sum())), (zi[touch], zj[touch])), shape=(C, C))
+    _, root = connected_components(graph, directed=False)
     key = np.where(inside, -np.inf, entry)  # (C, 2)
-    best = np.full((C, 2), np.inf)
+    best = np.full((int(root.max()) + 1, 2), np.inf)
     np.minimum.at(best, root, key)
     win = np.argmin(best[root], axis=1)  # 0: the pair's first vehicle
     forced = inside.any(axis=1) & ~inside.all(axis=1)
     win = np.where(forced, np.argmax(inside, axis=1), win)
-    first[:] = veh[np.arange(C), win]
-    return first
+    return veh[np.arange(C), win]
 
 
 _LP_DIRECT = {"backend", "kinematic", "a_max_mps2", "time_limit_s"}
@@ -772,13 +769,8 @@ class TMS:
         if problem.n_conflicts:
             # Candidate orders, checked by a cheap LP first: an infeasible order would cost
             # the formulation's infeasibility diagnosis (seconds on large problems).
-            cands = [fcfs_order(problem)] if self.order_rule == "fcfs" else []
-            try:
-                cands.append(heuristic_order(problem))
-            except InfeasibleError:
-                pass
             direct = self.formulation == "lp" and set(self.formulation_options) <= _LP_DIRECT
-            for order in cands:
+            for order in self._candidate_orders(problem):
                 if direct:  # one LP solve serves as feasibility test and as Step 1
                     schedule = _order_schedule(problem, order, self.formulation_options)
                     if schedule is None:
@@ -808,6 +800,16 @@ class TMS:
                 except SolverError:
                     pass
         return plan(problem, self.formulation, self.smoother, **kw)
+
+    def _candidate_orders(self, problem: Problem):
+        """Crossing orders to try, best guess first; each built only when the one before
+        it failed (the heuristic costs milliseconds on thousands of zones)."""
+        if self.order_rule == "fcfs":
+            yield fcfs_order(problem)
+        try:
+            yield heuristic_order(problem)
+        except InfeasibleError:
+            return
 
     def _activate(self, t_s, states, problem, result, keys, s_now) -> ActivePlan:
         sched = result.schedule
