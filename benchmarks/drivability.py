@@ -9,6 +9,11 @@ formulation × smoother, prints
 * medians of the wall-clock times of Step 1, Step 2 and the whole cycle (``plan()``,
   including both verifications), after one warm-up run.
 
+and, per scenario, a lower bound on the mean travel time of *any* plan with the heuristic's
+crossing order whose trajectories keep within a_max (:func:`drivable_lower_bound`): the
+one-stage LP with the necessary start/stop rows. It shows how much of the ΔT of the drivable
+variants physics demands, and whether the issue's "within 2 %" target is reachable at all.
+
 Formulations compared: the one-stage LP, the lexicographic LP (stage 2 minimises the total
 variation of the inverse speeds within (1 + ε)·T*), the LP with the kinematic rows (with and
 without stage 2), and ``nlp`` (speed-jump penalty, IPOPT, fixed heuristic order).
@@ -90,6 +95,29 @@ def figures(plan) -> dict:
     }
 
 
+def drivable_lower_bound(problem) -> float:
+    """Mean travel time below which no plan with the heuristic's crossing order can stay
+    within a_max (and j_max): the one-stage LP plus the necessary rows of
+    :func:`formulations.model.necessary_kinematic_constraints`."""
+    import scipy.sparse as sp
+
+    from formulations import backends
+    from formulations.backends import LinearProgram
+    from formulations.lp import order_lp
+    from formulations.model import necessary_kinematic_constraints
+    from traffic_opt.precedence import heuristic_order
+
+    prog = order_lp(problem, heuristic_order(problem))
+    an, bn = necessary_kinematic_constraints(problem)
+    a = sp.vstack([prog.a, an]).tocsr()
+    b = np.concatenate((prog.row_hi, bn))
+    lb = LinearProgram(prog.c, a, np.full(b.size, -np.inf), b, prog.lo, prog.hi)
+    res = backends.solve(lb, "direct")
+    if res.x is None:
+        return float("nan")
+    return float(prog.c @ res.x)
+
+
 def run_one(problem, form, fopts, smoother, repeats):
     def once():
         t0 = time.perf_counter()
@@ -131,8 +159,10 @@ def main(argv=None) -> None:
     print(head)
     print("-" * len(head))
     summary: dict[tuple[str, str], list[dict]] = {}
+    bounds = []
     for name, problem in scen:
         t_ref = None
+        t_lb = drivable_lower_bound(problem)
         for label in labels:
             form, fopts = FORMULATIONS[label]
             for smoother in SMOOTHERS:
@@ -152,6 +182,10 @@ def main(argv=None) -> None:
                     f"{f['jerk']:10.3g} {1e3 * f['step1']:9.1f} {1e3 * f['step2']:9.1f} "
                     f"{1e3 * f['cycle']:9.1f}"
                 )
+        if t_ref:
+            bounds.append((name, t_lb, 100 * (t_lb / t_ref - 1)))
+            print(f"{name:<16} lower bound for any plan within a_max (heuristic order): "
+                  f"T >= {t_lb:.2f} s, ΔT >= {bounds[-1][2]:.2f} %")
     if len(scen) > 1:
         print("\nmedians over the scenarios")
         print(head)

@@ -169,3 +169,31 @@ def test_fleet_qp_equals_vehicle_by_vehicle():
         (info,) = one.last_info
         assert info.source == fleet[i].source and info.status == fleet[i].status
         assert info.jerk_cost == pytest.approx(fleet[i].jerk_cost, rel=1e-6)
+
+
+def test_necessary_rows_give_the_hand_derived_bound_on_one_segment():
+    """One 1 m segment from rest, a_max = 1, j_max = 2: the jerk phase lasts a/j = 0.5 s and
+    covers j t³/6 = 1/24 m; after it s(t) = t²/2 − t/4 + 1/24, so s = 1 m at
+    t = 1/4 + sqrt(1/16 + 23/12) = 1.65683 s (above the 1/1.5 s at v_max)."""
+    from formulations.model import necessary_kinematic_constraints
+
+    p = Problem((Vehicle("a", [1.0], [0.05], [1.5], a_max_mps2=1.0, j_max_mps3=2.0),))
+    a, b = necessary_kinematic_constraints(p)
+    t_hand = 0.25 + np.sqrt(1 / 16 + 23 / 12)
+    # rows are −ℓ x ≤ −t_min: the start row and the end row of the single segment
+    assert a.shape == (2, 1)
+    np.testing.assert_allclose(-b / -a.toarray()[:, 0], t_hand, rtol=1e-12)
+
+
+def test_drivable_lower_bound_is_below_every_drivable_plan():
+    """The necessary rows relax drivability: a verified plan within a_max (kinematic LP +
+    spline) is never faster, and the one-stage LP (which ignores a_max) never slower."""
+    from benchmarks.drivability import drivable_lower_bound
+
+    p = graded_crossing(j_max=2.0)
+    lb = drivable_lower_bound(p)
+    one = to.solve(p, "lp")
+    plan = to.smooth(to.solve(p, "lp", kinematic=True), "spline")
+    assert plan.report.limits_ok
+    assert one.mean_travel_time_s <= lb + 1e-9
+    assert lb <= plan.schedule.mean_travel_time_s + 1e-9
