@@ -589,6 +589,7 @@ class TMS:
         self._zone_key: tuple = ()
         self._zones = np.zeros((0, 6), dtype=int)
         self._last_tick_s = -math.inf
+        self._keys: list = []  # zone keys of the problem being planned
 
     # ---- public ----------------------------------------------------------------------------
 
@@ -625,6 +626,7 @@ class TMS:
         except (ProblemError, InfeasibleError) as exc:
             return self._fail(t_s, states, t_start, t1 - t0, time.perf_counter() - t1, 0.0, exc)
         t2 = time.perf_counter()
+        self._keys = conflicts_key  # for the order held from the previous plan
         try:
             result = self._plan(problem)
         except (InfeasibleError, SolverError, ProblemError) as exc:
@@ -789,27 +791,69 @@ class TMS:
             # assignment): let the exact MILP look for one within part of the period.
             from .api import solve
 
+            why = "it found none within its time limit"
             try:
                 exact = solve(problem, "milp", fallback=False,
                               time_limit_s=max(0.5 * self.period_s, 0.05))
-            except (InfeasibleError, SolverError):
-                exact = None
+            except InfeasibleError:
+                exact, why = None, "it proves that none exists"
+            except SolverError as exc:
+                exact, why = None, f"it failed ({exc})"
             if exact is not None and exact.ok:
                 try:
                     return smooth(exact, self.smoother, **self.smoother_options)
                 except SolverError:
-                    pass
+                    why = "its schedule could not be smoothed"
+            if self.formulation == "lp":
+                # lp would only retry the heuristic's order, and its infeasibility diagnosis
+                # (an IIS by deletion) costs seconds: fail fast, the previous plan stays.
+                raise InfeasibleError(
+                    "neither FCFS nor the precedence heuristic gives a feasible crossing "
+                    f"order, and the MILP was asked for one: {why}",
+                    vehicles=problem.vehicle_ids)
         return plan(problem, self.formulation, self.smoother, **kw)
 
     def _candidate_orders(self, problem: Problem):
         """Crossing orders to try, best guess first; each built only when the one before
         it failed (the heuristic costs milliseconds on thousands of zones)."""
-        if self.order_rule == "fcfs":
-            yield fcfs_order(problem)
+        fcfs = fcfs_order(problem) if self.order_rule == "fcfs" else None
+        if fcfs is not None:
+            yield fcfs
+        held = self._held_order(problem, fcfs)
+        if held is not None:
+            yield held
         try:
             yield heuristic_order(problem)
         except InfeasibleError:
             return
+
+    def _held_order(self, problem: Problem, base: np.ndarray | None) -> np.ndarray | None:
+        """The previous plan's order on the zones it knew, ``base`` (FCFS) on new ones.
+
+        After a new assignment FCFS can contradict itself across the encounters of a long
+        itinerary; the previous plan's order was feasible and the vehicles have been
+        executing it, so holding it is the natural receding-horizon guess. A vehicle
+        inside a zone still goes first. ``None`` when there is nothing to hold.
+        """
+        keys = self._keys
+        if self.active is None or not self.active.order or not keys:
+            return None
+        if base is None:
+            base = fcfs_order(problem)
+        ids = problem.vehicle_ids
+        index = {v: i for i, v in enumerate(ids)}
+        prev = self.active.order
+        held = np.array([index.get(prev.get(k), -1) for k in keys], dtype=int)
+        veh = problem.conflict_vehicles
+        seg = problem.conflict_segments
+        ok = (held >= 0) & ((held == veh[:, 0]) | (held == veh[:, 1]))
+        inside = seg[:, :, 0] == 0
+        ok &= ~(inside.any(axis=1) & ~inside.all(axis=1))  # the forced order stays
+        if not ok.any():
+            return None
+        out = base.copy()
+        out[ok] = held[ok]
+        return None if np.array_equal(out, base) else out
 
     def _activate(self, t_s, states, problem, result, keys, s_now) -> ActivePlan:
         sched = result.schedule
