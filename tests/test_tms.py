@@ -125,3 +125,32 @@ def test_formulations_and_orders(wh, formulation):
     first = fcfs_order(p)
     assert first.shape == (p.n_conflicts,)
     assert tms.active.plan.report.ok
+
+
+def test_held_order_restores_the_previous_plans_order(wh):
+    """When FCFS fails, the TMS tries the previous plan's order on the zones it knew: from a
+    deliberately flipped base order, every unforced zone must get its old first vehicle."""
+    rm, seg = wh
+    its = {"A": Itinerary((seg("g0", "a4.2"),)), "B": Itinerary((seg("g1", "a1.3"),)),
+           "C": Itinerary((seg("a3.3", "g0"),))}
+    tms = TMS(rm)
+    assert tms.tick(0.0, [VehicleState(v, it, 0.0) for v, it in its.items()]).ok
+    states = [_state(tms, v, it, 1.0) for v, it in its.items()]
+    problem, keys, _ = tms._build(1.0, states, tms._zones_for(states))
+    assert problem.n_conflicts > 0
+    tms._keys = keys
+    veh = problem.conflict_vehicles
+    base = fcfs_order(problem)
+    forced = (problem.conflict_segments[:, :, 0] == 0).sum(axis=1) == 1
+    flipped = np.where(forced, base, np.where(base == veh[:, 0], veh[:, 1], veh[:, 0]))
+    held = tms._held_order(problem, flipped)
+    assert held is not None
+    ids = problem.vehicle_ids
+    for c, key in enumerate(keys):
+        expect = ids.index(tms.active.order[key]) if not forced[c] else flipped[c]
+        assert held[c] == expect
+    # and that order is the one the previous plan kept: the LP accepts it
+    from formulations import backends
+    from formulations.lp import order_lp
+
+    assert backends.solve(order_lp(problem, held), "direct").status == "optimal"
