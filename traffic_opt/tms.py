@@ -33,6 +33,12 @@ The tick (:meth:`TMS.tick`)
 4. Step 1 (``formulation``), Step 2 (``smoother``, from the current ``(v, a)`` through
    ``Vehicle.v0_mps/a0_mps2``) and the verifier run through :func:`traffic_opt.plan`.
 
+Crossing orders are tried in turn, each only if the one before gives an infeasible LP:
+first-come-first-served per encounter (:func:`fcfs_order`, the default ``order_rule``), then
+the previous plan's order on the zones it knew (FCFS on new ones), then the precedence-graph
+heuristic, then the exact MILP within half a period. With ``lp`` the tick then fails fast;
+other formulations get a last free run (``qp``/``nlp`` choose their own order).
+
 If the tick fails (``InfeasibleError``/``SolverError``), the TMS keeps the previous verified
 plan (:attr:`TMS.active` is unchanged) and records the failure in :attr:`TMS.records`; the
 caller keeps executing it (vehicles that the old plan does not know keep their old itinerary).
