@@ -55,7 +55,41 @@ One QP for the fleet, rows generated lazily
   others down.
 * Solver: Clarabel (interior point, accurate enough for the 1e-9 checks); OSQP is
   available (``solver="osqp"``) but its ADMM accuracy often fails the exact ``v ≥ 0``
-  check, in which case the paper result is used for that vehicle.
+  check, in which case the paper result is used for that vehicle. (HiGHS' active-set QP
+  was tried too: slower on these QPs, and failing on the large relaxed ones.)
+
+Making the rounds cheap
+-----------------------
+A round's QP has thousands of unknowns but rows on a few dozen pieces. What the time went
+to, and what is done about it (the optimum is the same; 30 AGVs, a_max = 1, j_max = 2:
+65–80 ms → 16–20 ms per call after a kinematic LP, 6–7 s → ~2 s after the one-stage LP):
+
+* **Reduced QP** (:meth:`_FleetQP._reduce`). The unknowns that no row touches are, for
+  given values of the touched ones, the unconstrained minimiser of the cost, and they are
+  eliminated exactly (a Schur complement; one banded solve with seven right-hand sides,
+  see there). Clarabel then solves a QP in a few hundred unknowns — ~15× faster, and
+  better conditioned (on the benchmark fleets every vehicle's cost came out lower, by up
+  to 5e-6 relative). If the elimination fails, the QP on all unknowns is solved as before.
+* **Clarabel without iterative refinement** (and a smaller static regularisation), repeated
+  with the defaults when that does not end "Solved". The termination test uses residuals
+  computed from the iterates, so the result is held to the same 1e-10 tolerances;
+  refinement only steadies the search directions, and costs about half of the time.
+* **One row per value**: the last Bernstein coefficient of a sub-interval and the first of
+  the next are both the value at their common end; where both are violated one row is kept
+  (a quarter fewer rows when whole pieces are added).
+* **Cheap set-up and checks**: the cost matrix is summed straight into banded storage (few
+  patterns of free local unknowns), the jerk Hessian by batched matrix products, the
+  violation checks on transposed Bernstein values (reductions along the long axis, and
+  products in chunks that keep OpenBLAS single-threaded: threads stall on a busy machine)
+  and row by row only for the pieces whose extreme coefficient is over.
+* **Exact figures where they can matter** (:func:`_extreme`): the root-finding range is
+  computed only for the pieces whose Bernstein hull reaches a value the vehicle attains —
+  the same numbers as over all pieces; and the paper's figures only for the vehicles
+  whose spline is not plainly better (v ≥ 0, within the limits, not costlier).
+
+The first round's rows cannot be guessed usefully in advance: seeding whole pieces (or
+neighbours) around the ``v ≥ 0`` violations saves a round on some fleets and costs as much
+on others, and most extra rounds come from new jerk peaks elsewhere.
 
 Why it never does worse than ``paper``
 --------------------------------------
@@ -180,18 +214,47 @@ def _power_scale(h: np.ndarray, der: int) -> np.ndarray:
     return np.asarray(h, dtype=float)[:, None] ** (np.arange(6) - der)
 
 
-def _bernstein_values(coeffs: np.ndarray, h: np.ndarray, der: int, m: int) -> np.ndarray:
-    """``(k, m·(6−der))``: Bernstein coefficients of ``d^der s/dt^der`` of every piece.
+def _bernstein_values(coeffs: np.ndarray, scale: np.ndarray, der: int, m: int) -> np.ndarray:
+    """``(m·(6−der), k)``: Bernstein coefficients of ``d^der s/dt^der`` of every piece.
 
-    Every value of the derivative on the piece is a convex combination of these, so
-    ``values ≥ 0`` (or ``≤ lim``) is a sufficient, exact condition — no sampling.
+    ``scale`` is :func:`_power_scale` of the pieces. Every value of the derivative on the
+    piece is a convex combination of its column, so ``values ≥ 0`` (or ``≤ lim``) is a
+    sufficient, exact condition — no sampling. One column per piece: the reductions over
+    a piece's coefficients then run along the long axis (~10× faster than along a short
+    row of ``m·(6−der)``).
     """
-    return (coeffs * _power_scale(h, der)) @ _bernstein_const(der, m).T
+    B = _bernstein_const(der, m)
+    cs = (coeffs * scale).T
+    out = np.empty((B.shape[0], cs.shape[1]))
+    # In chunks below OpenBLAS's threading threshold (m·n·k ≤ 2¹⁸): on a busy machine a
+    # threaded product this small waits for a second core (0.8 ms instead of 0.08 ms).
+    step = max(1, (1 << 18) // (6 * B.shape[0]))
+    for a in range(0, cs.shape[1], step):
+        np.matmul(B, cs[:, a : a + step], out=out[:, a : a + step])
+    return out
 
 
-def _bernstein_rows(h: np.ndarray, der: int, m: int) -> np.ndarray:
-    """``(k, m·(6−der), 6)``: the linear map of :func:`_bernstein_values` per piece."""
-    return _bernstein_const(der, m)[None, :, :] * _power_scale(h, der)[:, None, :]
+def _bernstein_rows(scale: np.ndarray, der: int, m: int) -> np.ndarray:
+    """``(k, m·(6−der), 6)``: the linear map of :func:`_bernstein_values`, piece by piece."""
+    return _bernstein_const(der, m)[None, :, :] * scale[:, None, :]
+
+
+def _jerk_hessian(h: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """:func:`.fixfix.jerk_hessian` from the coefficient maps ``M`` already at hand.
+
+    ``Mᵀ G M`` as two batched matrix products: the same matrices to rounding, ~15× faster
+    than the three-operand ``einsum`` (a hot spot of the set-up).
+    """
+    b = np.array([6.0, 24.0, 60.0])
+    e = np.add.outer(np.arange(3), np.arange(3))
+    G = (b[:, None] * b[None, :]) * h[:, None, None] ** (e + 1) / (e + 1)
+    Mj = M[:, 3:, :]
+    return np.matmul(Mj.transpose(0, 2, 1), np.matmul(G, Mj))
+
+
+def _sum_at(index: np.ndarray, values: np.ndarray, size: int) -> np.ndarray:
+    """``out[index] += values`` with repeats, as floats (``bincount`` of nothing is int)."""
+    return np.bincount(index, weights=values, minlength=size).astype(float, copy=False)
 
 
 @dataclass
@@ -234,7 +297,8 @@ class _FleetQP:
         self.t_end = pieces.t_end_s[vidx]
         self.h = t1 - t0
         self.M = fixfix.coefficient_map(self.h)
-        H = fixfix.jerk_hessian(self.h)
+        self._scale = {}
+        H = _jerk_hessian(self.h, self.M)
 
         start = np.arange(P) + self.pveh  # global knot index of every piece's start
         first, last = start[self.poff[:-1]], last_piece + np.arange(V) + 1
@@ -252,6 +316,11 @@ class _FleetQP:
         n = int(free.sum())
         idx[free.ravel()] = np.arange(n)
         self.n = n
+        self.start = start
+        self.kidx = idx.reshape(P + V, 3)  # variable of (knot, s/v/a), −1 if fixed
+        flat = np.flatnonzero(free.ravel())
+        self.vknot, self.vdof = flat // 3, flat % 3  # knot and s/v/a of every variable
+        self.kveh = np.repeat(np.arange(V), counts + 1)  # vehicle of every knot
         node = (3 * start)[:, None] + np.arange(6)
         self.lidx = idx[node]  # (P, 6) variable index of each local dof, −1 if fixed
         # Positions relative to the start of each piece's segment: a quintic depends only on
@@ -270,12 +339,33 @@ class _FleetQP:
         w = 1.0 / np.maximum(paper_cost, 1e-12)
         Hw = H * w[self.pveh][:, None, None]
         fr = self.lidx >= 0
-        k, i, j = np.nonzero(fr[:, :, None] & fr[:, None, :])
-        r, c, v = self.lidx[k, i], self.lidx[k, j], 2 * Hw[k, i, j]
-        self._pr, self._pc, self._pv = r, c, v
+        # P is banded (a piece's unknowns are ≤ 6 consecutive ones): its upper triangle is
+        # summed straight into LAPACK's banded storage ab[bw + r − c, c] (one bincount),
+        # then listed once as a symmetric COO without repeats. The pieces fall into a few
+        # patterns of free local dofs, each with fixed pairs (i ≤ j) of free dofs: cheaper
+        # than masks over all 36 pairs of every piece.
+        bw = 5  # local dofs are ordered like the unknowns: i < j gives r < c ≤ r + 5
+        code = fr @ (1 << np.arange(6))
+        flat, wts = [], []
+        for pat in np.unique(code):
+            pk = np.flatnonzero(code == pat)
+            loc = np.flatnonzero((pat >> np.arange(6)) & 1)
+            i, j = (loc[t] for t in np.triu_indices(loc.size))
+            li = self.lidx[pk]
+            r, c = li[:, i], li[:, j]
+            flat.append(((bw + r - c) * n + c).ravel())
+            wts.append(2 * Hw[pk[:, None], i, j].ravel())
+        ab = _sum_at(np.concatenate(flat), np.concatenate(wts), (bw + 1) * n)
+        self._ab = ab.reshape(bw + 1, n)
+        d, cu = np.nonzero(self._ab)
+        ru, vu = cu - (bw - d), self._ab[d, cu]
+        off = ru != cu
+        self._pr = np.concatenate((ru, cu[off]))  # full, symmetric, no repeats
+        self._pc = np.concatenate((cu, ru[off]))
+        self._pv = np.concatenate((vu, vu[off]))
         hf = np.einsum("kij,kj->ki", Hw, self.lfix)
         k, i = np.nonzero(fr)
-        self.q = np.bincount(self.lidx[k, i], weights=2 * hf[k, i], minlength=n)
+        self.q = _sum_at(self.lidx[k, i], 2 * hf[k, i], n)
 
         # excess columns: one per vehicle and limit
         self.a_max, self.j_max = a_max, j_max
@@ -291,8 +381,14 @@ class _FleetQP:
 
     # ---- pieces ----------------------------------------------------------------------------
 
+    def scale(self, der: int) -> np.ndarray:
+        """:func:`_power_scale` of all pieces (cached: the powers are a hot spot)."""
+        if der not in self._scale:
+            self._scale[der] = _power_scale(self.h, der)
+        return self._scale[der]
+
     def local_dofs(self, x: np.ndarray | None) -> np.ndarray:
-        if x is None:
+        if x is None or self.n == 0:  # (no unknowns at all: one fixed piece per vehicle)
             return self.lval
         return np.where(self.lidx >= 0, x[np.clip(self.lidx, 0, None)], self.lval)
 
@@ -316,13 +412,8 @@ class _FleetQP:
 
     def stationary(self) -> np.ndarray | None:
         """The unconstrained optimum: ``P x = −q`` (banded Cholesky, half-bandwidth ≤ 5)."""
-        r, c, v = self._pr, self._pc, self._pv
-        up = r <= c
-        bw = int((c[up] - r[up]).max(initial=0))
-        ab = np.zeros((bw + 1, self.n))
-        np.add.at(ab, (bw + r[up] - c[up], c[up]), v[up])
         try:
-            x = sla.solveh_banded(ab, -self.q, check_finite=False)
+            x = sla.solveh_banded(self._ab, -self.q, check_finite=False)
         except (np.linalg.LinAlgError, ValueError):
             try:
                 x = spla.spsolve(self._p_matrix(full=True), -self.q)
@@ -339,16 +430,51 @@ class _FleetQP:
         return sps.csc_matrix((v, (r, c)), shape=(size, size))
 
     def solve(self, groups: list[_Group], solver: str) -> np.ndarray | None:
-        """The QP with the active rows of ``groups``; x with the excess columns, or None."""
-        rr, cc, vv, rhs = [], [], [], []
+        """The QP with the active rows of ``groups``; x with the excess columns, or None.
+
+        Solved on the reduced unknowns (:meth:`_reduce`) when possible, else (or when that
+        solve fails) on all of them.
+        """
+        (rr, cc, vv), b, pieces = self._rows(groups)
+        m = b.size
+        q = np.zeros(self.ncol)
+        q[: self.n] = self.q
+        for key, lim in (("a", self.a_max), ("j", self.j_max)):
+            has = self.ecol[key] >= 0
+            q[self.ecol[key][has]] = _PENALTY / lim[has]
+        red = self._reduce(pieces)
+        if red is not None:
+            S, Pt, qt, back = red
+            ns, ne = S.size, self.ncol - self.n
+            col = np.empty(self.ncol, dtype=np.int64)  # column of every unknown in S, or e
+            col[S] = np.arange(ns)
+            col[self.n :] = ns + np.arange(ne)
+            A = sps.csc_matrix((vv, (rr, col[cc])), shape=(m, ns + ne))
+            z = _qp(Pt, np.concatenate((qt, q[self.n :])), A, b, solver)
+            if z is not None:
+                return back(z[:ns], z[ns:])
+        A = sps.csc_matrix((vv, (rr, cc)), shape=(m, self.ncol))
+        return _qp(self._p_matrix(full=False), q, A, b, solver)
+
+    def _rows(self, groups: list[_Group]):
+        """``A x ≤ b`` of the active rows (and ``e ≥ 0``) as ``((rows, cols, values), b)``,
+        and the pieces that have rows."""
+        rr, cc, vv, rhs, used = [], [], [], [], []
         m = 0
         for g in groups:
             pa = np.flatnonzero(g.act.any(axis=1))
             if pa.size == 0:
                 continue
-            kk, ri = np.nonzero(g.act[pa])
+            act = g.act[pa]
+            # the last Bernstein coefficient of a sub-interval and the first of the next are
+            # the same value (of the derivative at their common end): keep one row of two
+            w = 6 - g.der
+            act[:, w::w] &= ~act[:, w - 1 : -1 : w]
+            kk, ri = np.nonzero(act)
             pieces = g.pk[pa]
-            R = np.matmul(g.sign * _bernstein_rows(self.h[pieces], g.der, g.m), self.M[pieces])
+            used.append(pieces)
+            R = np.matmul(g.sign * _bernstein_rows(self.scale(g.der)[pieces], g.der, g.m),
+                          self.M[pieces])
             R = R[kk, ri]  # (rows, 6) on the local dofs
             pc = pieces[kk]
             b = g.bound[pa][kk] - np.einsum("rj,rj->r", R, self.lfix[pc])
@@ -369,17 +495,101 @@ class _FleetQP:
         cc.append(self.n + np.arange(ne))
         vv.append(np.full(ne, -1.0))
         rhs.append(np.zeros(ne))
-        m += ne
-        A = sps.csc_matrix(
-            (np.concatenate(vv), (np.concatenate(rr), np.concatenate(cc))), shape=(m, self.ncol)
+        pieces = np.unique(np.concatenate(used)) if used else np.empty(0, dtype=int)
+        coo = np.concatenate(rr), np.concatenate(cc), np.concatenate(vv)
+        return coo, np.concatenate(rhs), pieces
+
+    def _reduce(self, pieces: np.ndarray):
+        """Eliminate the unknowns that no row touches: ``(S, P̃, q̃, back)`` or None.
+
+        The rows involve only the knots of ``pieces`` (the set ``S`` of unknowns); every
+        other unknown (``N``) is, for given ``x_S``, the minimiser of the cost:
+        ``x_N = −P_NN⁻¹ (q_N + P_NS x_S)``. Substituting it leaves the QP in ``x_S`` with
+        ``P̃ = P_SS − P_SN P_NN⁻¹ P_NS`` and ``q̃ = q_S − P_SN P_NN⁻¹ q_N`` — the same optimum,
+        exactly, with a few hundred unknowns instead of thousands (and a better conditioned
+        KKT system). ``P_NN`` is banded and block diagonal: its blocks are the runs of knots
+        between two consecutive knots of ``S`` of a vehicle, and each run touches only
+        those two. So the columns of ``P_NS`` whose knots alternate along the vehicles can
+        share a right-hand side: six (s/v/a × parity of the knot in ``S``) and ``q_N`` in
+        one banded solve give ``X = P_NN⁻¹ P_NS`` with at most 6 entries a row, and
+        ``P_SN X`` couples only neighbouring knots of ``S`` (``P̃`` is banded too).
+        ``back(x_S, e)`` returns the full solution.
+        """
+        K = self.kveh.size
+        sk = np.zeros(K, dtype=bool)
+        sk[self.start[pieces]] = True
+        sk[self.start[pieces] + 1] = True
+        sv = sk[self.vknot]
+        S, N = np.flatnonzero(sv), np.flatnonzero(~sv)
+        ns, nn = S.size, N.size
+        if ns == 0 or nn == 0:
+            return None
+        pos = np.empty(self.n, dtype=np.int64)
+        pos[S], pos[N] = np.arange(ns), np.arange(nn)
+        r, c, v = self._pr, self._pc, self._pv
+        sr, sc = sv[r], sv[c]
+        # P_NN as a banded upper triangle (removing unknowns never widens the band)
+        keep = ~sr & ~sc & (r <= c)
+        br, bc = pos[r[keep]], pos[c[keep]]
+        bw = int((bc - br).max(initial=0))
+        ab = np.zeros((bw + 1, nn))
+        ab[bw + br - bc, bc] = v[keep]
+        # P_NS, its columns summed by class (s/v/a × parity of the knot in S)
+        ns_ = ~sr & sc
+        nr_, nc_, nv_ = pos[r[ns_]], pos[c[ns_]], v[ns_]
+        par = (np.cumsum(sk) - 1) % 2
+        cls = 2 * self.vdof[S] + par[self.vknot[S]]
+        rhs = _sum_at(7 * nr_ + cls[nc_], nv_, 7 * nn).reshape(nn, 7)
+        rhs[:, 6] = self.q[N]
+        try:
+            Y = sla.solveh_banded(ab, rhs, check_finite=False)
+        except (np.linalg.LinAlgError, ValueError):
+            return None
+        if not np.all(np.isfinite(Y)):
+            return None
+        # X = P_NN⁻¹ P_NS as (nn, 6) columns and values: an unknown of N depends on the
+        # unknowns of the knots of S that bound its run (the previous and the next knot of
+        # S of its vehicle)
+        ar = np.arange(K)
+        prev = np.maximum.accumulate(np.where(sk, ar, -1))
+        nxt = np.minimum.accumulate(np.where(sk, ar, K)[::-1])[::-1]
+        kn = self.vknot[N]
+        xcol, xval = [], []
+        for sep in (prev[kn], nxt[kn]):
+            sp = np.clip(sep, 0, K - 1)
+            ok = (sep == sp) & (self.kveh[sp] == self.kveh[kn])
+            gv = np.where(ok[:, None], self.kidx[sp], -1)  # (nn, 3): unknowns s, v, a
+            xcol.append(np.where(gv >= 0, pos[np.maximum(gv, 0)], -1))
+            yc = 2 * np.arange(3) + par[sp][:, None]  # their columns of Y
+            xval.append(np.where(gv >= 0, np.take_along_axis(Y, yc, axis=1), 0.0))
+        xcol, xval = np.hstack(xcol), np.hstack(xval)
+        # P̃ (upper triangle) = P_SS − P_SN X: every entry (k, i) of P_NS meets the ≤ 6
+        # entries of row k of X
+        ss = sr & sc & (r <= c)
+        pr_, pc_, pv_ = pos[r[ss]], pos[c[ss]], v[ss]
+        xr = np.repeat(nc_, 6)
+        xc = xcol[nr_].ravel()
+        xv = -(nv_[:, None] * xval[nr_]).ravel()
+        up = (xc >= 0) & (xr <= xc)
+        ne = self.ncol - self.n  # the excess columns follow, with no quadratic cost
+        Pt = sps.csc_matrix(
+            (np.concatenate((pv_, xv[up])), (np.concatenate((pr_, xr[up])),
+                                              np.concatenate((pc_, xc[up])))),
+            shape=(ns + ne, ns + ne),
         )
-        q = np.zeros(self.ncol)
-        q[: self.n] = self.q
-        for key, lim in (("a", self.a_max), ("j", self.j_max)):
-            has = self.ecol[key] >= 0
-            q[self.ecol[key][has]] = _PENALTY / lim[has]
-        x = _qp(self._p_matrix(full=False), q, A, np.concatenate(rhs), solver)
-        return x
+        yq = Y[:, 6]
+        qt = self.q[S] - _sum_at(nc_, nv_ * yq[nr_], ns)
+        has = xcol >= 0
+        xc0 = np.where(has, xcol, 0)
+
+        def back(xs, e):
+            x = np.empty(self.ncol)
+            x[S] = xs
+            x[N] = -yq - np.where(has, xval * xs[xc0], 0.0).sum(axis=1)
+            x[self.n :] = e
+            return x
+
+        return S, Pt, qt, back
 
 
 class SplineSmoother(Smoother):
@@ -474,7 +684,7 @@ class SplineSmoother(Smoother):
     def _optimise(self, pieces, vidx, vehicles, paper_cost, a_max, j_max):
         """Constraint generation; ``(coeffs (P, 6), relaxed (V,))`` or None if a solve failed."""
         qp = _FleetQP(pieces, vidx, vehicles, paper_cost, a_max, j_max)
-        P, h = qp.P, qp.h
+        P = qp.P
         # v ≥ 0: per piece the fewest sub-intervals whose Bernstein test certifies the
         # paper's piece, so that the paper's trajectory stays a feasible point
         m_v = np.full(P, self.subdivisions)
@@ -482,8 +692,8 @@ class SplineSmoother(Smoother):
             rows = np.flatnonzero(m_v == m)
             if rows.size == 0 or m == _LEVELS[-1]:
                 break
-            b = _bernstein_values(qp.paper_coeffs[rows], h[rows], 1, m)
-            m_v[rows[b.min(axis=1) < -_V_SLACK]] = 2 * m
+            b = _bernstein_values(qp.paper_coeffs[rows], qp.scale(1)[rows], 1, m)
+            m_v[rows[b.min(axis=0) < -_V_SLACK]] = 2 * m
         groups = []
         for lv in np.unique(m_v):
             pk = np.flatnonzero(m_v == lv)
@@ -504,8 +714,12 @@ class SplineSmoother(Smoother):
             coeffs = qp.coefficients(x)
             exc = {key: qp.excess(x, key)[qp.pveh] for key in ("a", "j")}
             grew = False
+            vals = {}  # the a / j groups of both signs share their Bernstein values
             for g in groups:
-                b = g.sign * _bernstein_values(coeffs[g.pk], h[g.pk], g.der, g.m)
+                if (g.der, g.m) not in vals:
+                    b = _bernstein_values(coeffs[g.pk], qp.scale(g.der)[g.pk], g.der, g.m)
+                    vals[g.der, g.m] = b, b.max(axis=0), b.min(axis=0)
+                b, bmax, bmin = vals[g.der, g.m]
                 if g.key is None:
                     allowed, tol = g.bound, 1e-9
                 else:
@@ -513,16 +727,23 @@ class SplineSmoother(Smoother):
                     # an excess is minimised to 1e-4 of the limit, not to the solver's
                     # precision (else the rows chase the excess for many rounds)
                     tol = np.where(exc[g.key][g.pk] > 0, _EXCESS_RTOL, 1e-9) * g.bound
-                viol = (b > (allowed + tol)[:, None]) & ~g.act
-                if not viol.any():
+                thr = allowed + tol
+                # only the pieces whose largest coefficient is over are looked at row by row
+                cand = np.flatnonzero((bmax if g.sign > 0 else -bmin) > thr)
+                if cand.size == 0:
+                    continue
+                viol = (g.sign * b[:, cand].T > thr[cand, None]) & ~g.act[cand]
+                bad = viol.any(axis=1)
+                if not bad.any():
                     continue
                 grew = True
-                bad = viol.any(axis=1)
-                g.act |= viol
+                cand, viol = cand[bad], viol[bad]
+                g.act[cand] |= viol
                 if g.key is not None:
                     # a vehicle over its limit: its peak pieces all sit at lim + e, so add
                     # whole pieces and their neighbours at once (far fewer rounds)
-                    wide = bad & (exc[g.key][g.pk] > 0)
+                    wide = np.zeros(g.pk.size, dtype=bool)
+                    wide[cand] = exc[g.key][g.pk[cand]] > 0
                     grown = wide.copy()
                     pv = qp.pveh[g.pk]
                     for d in range(1, _NEIGHBOURS + 1):  # same vehicle only
@@ -547,14 +768,45 @@ def _reduce(fn, values: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     return fn.reduceat(values, offsets[:-1])
 
 
+def _extreme(coeffs, h, der: int, offsets, absolute: bool) -> np.ndarray:
+    """Per vehicle, exactly: min of ``d^der s`` (``absolute=False``) or max of its modulus.
+
+    The same values as :func:`piece_range` over every piece, but the exact (root-finding)
+    range is computed only for the pieces that can hold the extreme: a piece whose
+    Bernstein hull (4 sub-intervals) lies strictly beyond a value the vehicle attains (at
+    a sub-interval end: the first and last Bernstein coefficients of a sub-interval are
+    values) cannot, with a margin of 1e-8 relative, far above rounding. Usually a few
+    percent of the pieces remain.
+    """
+    P = coeffs.shape[0]
+    if P == 0:
+        return np.zeros(offsets.size - 1)
+    pv = np.repeat(np.arange(offsets.size - 1), np.diff(offsets))
+    b = _bernstein_values(coeffs, _power_scale(h, der), der, 4)
+    w = 6 - der  # coefficients per sub-interval
+    ends = b[np.r_[0 : b.shape[0] : w, b.shape[0] - 1]]  # values at u = 0, ¼, ½, ¾, 1
+    with np.errstate(invalid="ignore"):
+        big = np.abs(b).max(axis=0)
+        if absolute:
+            thr = _reduce(np.maximum, np.abs(ends).max(axis=0), offsets)[pv]
+            skip = big < thr - 1e-8 * (1.0 + big)
+        else:
+            thr = _reduce(np.minimum, ends.min(axis=0), offsets)[pv]
+            skip = b.min(axis=0) > thr + 1e-8 * (1.0 + big)
+    keep = np.flatnonzero(~skip)  # nan: kept, and it propagates as before
+    lo, hi = piece_range(coeffs[keep], h[keep], der)
+    val = np.maximum(np.abs(lo), np.abs(hi)) if absolute else lo
+    fill = -np.inf if absolute else np.inf
+    full = np.full(P, fill)
+    full[keep] = val
+    return _reduce(np.maximum if absolute else np.minimum, full, offsets)
+
+
 def _figures(coeffs: np.ndarray, h: np.ndarray, offsets: np.ndarray, a_max, j_max):
     """Per vehicle, exactly: (min v, peak |a|, peak |j|, a excess, j excess, ∫ j²)."""
-    vlo, _ = piece_range(coeffs, h, 1)
-    alo, ahi = piece_range(coeffs, h, 2)
-    jlo, jhi = piece_range(coeffs, h, 3)
-    vmin = _reduce(np.minimum, vlo, offsets)
-    pa = _reduce(np.maximum, np.maximum(np.abs(alo), np.abs(ahi)), offsets)
-    pj = _reduce(np.maximum, np.maximum(np.abs(jlo), np.abs(jhi)), offsets)
+    vmin = _extreme(coeffs, h, 1, offsets, absolute=False)
+    pa = _extreme(coeffs, h, 2, offsets, absolute=True)
+    pj = _extreme(coeffs, h, 3, offsets, absolute=True)
     cost = _reduce(np.add, piece_jerk_cost(coeffs, h), offsets)
     with np.errstate(invalid="ignore"):
         ea = np.where(np.isnan(a_max), np.nan, np.maximum(0.0, pa - a_max))
@@ -574,8 +826,24 @@ def _choose(pieces, h, coeffs, ok, relaxed, vehicles, paper_cost, a_max, j_max, 
     """Per vehicle: v ≥ 0 first, then within the limits, then the smaller excess, then ∫ j²."""
     offs = pieces.offsets
     fs = _figures(coeffs, h, offs, a_max, j_max)
-    fp = _figures(pieces.coeffs, h, offs, a_max, j_max)
-    ks, kp = _score(fs, a_max, j_max), _score(fp, a_max, j_max)
+    ks = _score(fs, a_max, j_max)
+    # A spline with v ≥ 0, within the limits and at most the paper's cost wins whatever the
+    # paper's figures are (its key is (False, False, 0, cost)); the paper's figures are
+    # needed only for the other vehicles (they are then compared, or returned).
+    clean = ok & ~ks[0] & ~ks[1] & (ks[3] <= paper_cost)
+    need = np.flatnonzero(~clean)
+    V = len(vehicles)
+    fp = [np.full(V, np.nan) for _ in range(5)] + [np.asarray(paper_cost, dtype=float)]
+    kp = [np.zeros(V, dtype=bool), np.zeros(V, dtype=bool), np.zeros(V), fp[5]]
+    if need.size:
+        counts = offs[need + 1] - offs[need]
+        sub_offs = np.concatenate(([0], np.cumsum(counts)))
+        sel = np.arange(sub_offs[-1]) + np.repeat(offs[need] - sub_offs[:-1], counts)
+        f = _figures(pieces.coeffs[sel], h[sel], sub_offs, a_max[need], j_max[need])
+        for full, part in zip(fp, f):
+            full[need] = part
+        for full, part in zip(kp, _score(f, a_max[need], j_max[need])):
+            full[need] = part
     info, out = [], []
     for i, veh in enumerate(vehicles):
         status = "limits_relaxed" if relaxed[i] else "optimal"
@@ -617,12 +885,24 @@ def _qp(P, q, A, b, solver: str):
     if solver == "clarabel":
         import clarabel
 
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        settings.tol_gap_abs = settings.tol_gap_rel = 1e-10
-        settings.tol_feas = 1e-10
-        s = clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(A.shape[0])], settings)
-        sol = s.solve()
+        cones = [clarabel.NonnegativeConeT(A.shape[0])]
+        # First without iterative refinement of the KKT solves, which takes about half the
+        # time; the result is held to the same tolerances (Clarabel's termination test uses
+        # residuals computed from the iterates, not from the linear solves). The static
+        # regularisation is then lowered (1e-8 → 1e-10), else the unrefined directions
+        # stall short of 1e-10 on the large relaxed QPs. A solve that does not reach
+        # "Solved" that way is repeated with Clarabel's defaults (refinement on).
+        for fast in (True, False):
+            settings = clarabel.DefaultSettings()
+            settings.verbose = False
+            settings.tol_gap_abs = settings.tol_gap_rel = 1e-10
+            settings.tol_feas = 1e-10
+            if fast:
+                settings.iterative_refinement_enable = False
+                settings.static_regularization_constant = 1e-10
+            sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
+            if sol.status == clarabel.SolverStatus.Solved:
+                break
         if sol.status not in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
             return None
         return np.array(sol.x)
