@@ -919,9 +919,9 @@ def _qp(P, q, A, b, solver: str):
         eps_abs=1e-9,
         eps_rel=1e-9,
         max_iter=20000,
-        polish=True,
+        polishing=True,
     )
-    r = m.solve()
+    r = m.solve(raise_error=False)
     if r.info.status_val not in (1, 2):
         return None
     return np.asarray(r.x)
