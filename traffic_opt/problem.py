@@ -264,19 +264,42 @@ class Problem:
             self._validate_geometry()
 
     def _validate_conflicts(self) -> None:
-        """Vectorised checks of all conflicts; the first bad one gets the precise message."""
+        """Vectorised checks of all conflicts; the first bad one gets the precise message.
+
+        Fast path: once every conflict is known to have two vehicles and two ``(first,
+        last)`` ranges, ``np.fromiter`` over flattened C-level iterators (no per-conflict
+        Python code, which dominated on tens of thousands of zones) builds the index arrays.
+        Anything else (a wrong shape, an unknown id, a non-number) takes the conflict-by-
+        conflict loop, which hands the first bad conflict to :meth:`_validate_conflict`.
+        """
+        from itertools import chain
+        from operator import attrgetter
+
         C = len(self.conflicts)
-        veh = np.empty((C, 2), dtype=int)
-        seg = np.empty((C, 2, 2), dtype=int)
         index = self._index
-        for c, conflict in enumerate(self.conflicts):
-            try:
-                (va, vb), ((fa, la), (fb, lb)) = conflict.vehicles, conflict.segments
-                veh[c] = index[va], index[vb]
-                seg[c] = (fa, la), (fb, lb)
-            except (KeyError, TypeError, ValueError):
-                self._validate_conflict(c, conflict)
-                raise  # pragma: no cover - the slow path raises the precise error
+        veh = seg = None
+        try:
+            vehicles = list(map(attrgetter("vehicles"), self.conflicts))
+            segments = list(map(attrgetter("segments"), self.conflicts))
+            ranges = list(chain.from_iterable(segments))
+            if set(map(len, vehicles)) | set(map(len, segments)) | set(map(len, ranges)) <= {2}:
+                veh = np.fromiter(map(index.__getitem__, chain.from_iterable(vehicles)),
+                                  dtype=int, count=2 * C).reshape(C, 2)
+                seg = np.fromiter(chain.from_iterable(ranges), dtype=int,
+                                  count=4 * C).reshape(C, 2, 2)
+        except (KeyError, TypeError, ValueError):
+            veh = seg = None
+        if veh is None:
+            veh = np.empty((C, 2), dtype=int)
+            seg = np.empty((C, 2, 2), dtype=int)
+            for c, conflict in enumerate(self.conflicts):
+                try:
+                    (va, vb), ((fa, la), (fb, lb)) = conflict.vehicles, conflict.segments
+                    veh[c] = index[va], index[vb]
+                    seg[c] = (fa, la), (fb, lb)
+                except (KeyError, TypeError, ValueError):
+                    self._validate_conflict(c, conflict)
+                    raise  # pragma: no cover - the slow path raises the precise error
         n = np.array([v.n_segments for v in self.vehicles])
         bad = (
             (veh[:, 0] == veh[:, 1])

@@ -27,8 +27,10 @@ before the other arrives.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
+from itertools import chain, repeat
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -184,18 +186,20 @@ class _Occurrences:
     vehicle: np.ndarray
     lane: np.ndarray
     offset_m: np.ndarray
-    by_lane: np.ndarray  # occurrence indices sorted by lane
+    by_lane: np.ndarray  # occurrence indices sorted by lane, then (stable) by vehicle
     lane_ptr: np.ndarray  # CSR into by_lane
+    lane_vehicle: np.ndarray  # ``lane * n_vehicles + vehicle`` along by_lane (sorted)
 
     @classmethod
     def of(cls, paths: Sequence[SegmentedPath], n_lanes: int) -> _Occurrences:
         lanes = [p.route.lanes for p in paths]
         vehicle = np.repeat(np.arange(len(paths)), [len(x) for x in lanes])
-        lane = np.concatenate(lanes)
+        lane = np.concatenate(lanes).astype(np.int64, copy=False)
         offset = np.concatenate([p.route.lane_start_m[:-1] for p in paths])
         by_lane = np.argsort(lane, kind="stable")
         lane_ptr = np.searchsorted(lane[by_lane], np.arange(n_lanes + 1))
-        return cls(vehicle, lane, offset, by_lane, lane_ptr)
+        lane_vehicle = lane[by_lane] * len(paths) + vehicle[by_lane]
+        return cls(vehicle, lane, offset, by_lane, lane_ptr, lane_vehicle)
 
 
 def find_conflicts(
@@ -231,22 +235,11 @@ def find_conflicts(
     occ = _Occurrences.of(paths, len(roadmap.lanes))
     _check_goals(paths, ids, proximity, roadmap, occ)
 
-    # Join: occurrence × its lane's boxes × occurrences of the box's other lane.
-    box_cnt = np.diff(proximity.box_ptr)
-    occ_cnt = np.diff(occ.lane_ptr)
-    c1 = box_cnt[occ.lane]
-    oi = np.repeat(np.arange(occ.lane.size), c1)
-    box = proximity.box_ptr[occ.lane][oi] + _ranges(c1)
-    lb = proximity.box_b[box]
-    c2 = occ_cnt[lb]
-    row = np.repeat(np.arange(box.size), c2)
-    oj = occ.by_lane[occ.lane_ptr[lb][row] + _ranges(c2)]
-    oi, box = oi[row], box[row]
-    va, vb = occ.vehicle[oi], occ.vehicle[oj]
-    keep = va < vb  # each unordered pair once; lane-a boxes cover every near pair of points
-    oi, oj, box, va, vb = oi[keep], oj[keep], box[keep], va[keep], vb[keep]
+    # Join: occurrence × its lane's boxes × the other vehicles' occurrences of the box's lane.
+    oi, box, oj, same = _join(occ, proximity, nv)
     if oi.size == 0:
         return ()
+    va, vb = occ.vehicle[oi], occ.vehicle[oj]
 
     # Boxes → inclusive segment ranges on both vehicles (one global sorted array of bounds).
     lengths = np.array([p.path_length_m for p in paths])
@@ -255,39 +248,39 @@ def find_conflicts(
     first_bound = np.concatenate(([0], np.cumsum(nseg + 1)))[:-1]
     gbounds = np.concatenate([p.bounds_m + sh for p, sh in zip(paths, shift)])
 
-    def seg_range(v, off, lo, hi):
-        base = shift[v] + off  # off: 0 when lo, hi are already along the vehicle's path
-        k0 = np.searchsorted(gbounds, base + lo, side="right") - 1 - first_bound[v]
-        k1 = np.searchsorted(gbounds, base + hi, side="left") - 1 - first_bound[v]
+    def seg_range(v, lo, hi):  # lo, hi: arc lengths along vehicle v's path
+        k0 = np.searchsorted(gbounds, shift[v] + lo, side="right") - 1 - first_bound[v]
+        k1 = np.searchsorted(gbounds, shift[v] + hi, side="left") - 1 - first_bound[v]
         top = nseg[v] - 1
         k0 = np.clip(k0, 0, top)
         k1 = np.clip(k1, 0, top)
         return k0, np.maximum(k1, k0)
 
     pair = va * nv + vb
-    sa0 = occ.offset_m[oi] + proximity.a0[box]
-    sa1 = occ.offset_m[oi] + proximity.a1[box]
-    sb0 = occ.offset_m[oj] + proximity.b0[box]
-    sb1 = occ.offset_m[oj] + proximity.b1[box]
+    off_a, off_b = occ.offset_m[oi], occ.offset_m[oj]
+    sa0 = off_a + proximity.a0[box]
+    sa1 = off_a + proximity.a1[box]
+    sb0 = off_b + proximity.b0[box]
+    sb1 = off_b + proximity.b1[box]
     zones = []
     if follow_tile_m is not None:
         # Same-direction sharing: both drive the same lanes, B's arc length = A's + δ. Its
         # near points form a band |s_b − s_a − δ| < w; cut it into tiles of follow_tile_m
         # so that the vehicles may follow each other (each tile is a zone).
-        st = _stretches(pair, oi, oj, occ, proximity, roadmap)
-        absorbed = _absorbed(pair, sa0, sa1, sb0, sb1, st, proximity.resolution_m)
-        tiles = _tiles(st, follow_tile_m, nv)
-        keep = ~absorbed
+        st = _stretches(pair[same], off_a[same], off_b[same], occ.lane[oi[same]],
+                        proximity, roadmap)
+        keep = ~_absorbed(pair, sa0, sa1, sb0, sb1, st, proximity.resolution_m)
         pair, va, vb = pair[keep], va[keep], vb[keep]
         sa0, sa1, sb0, sb1 = sa0[keep], sa1[keep], sb0[keep], sb1[keep]
+        tiles = _tiles(st, follow_tile_m)
         if tiles is not None:
             tp, t_a0, t_a1, t_b0, t_b1 = tiles
-            ta0, ta1 = seg_range(tp // nv, 0.0, t_a0, t_a1)
-            tb0, tb1 = seg_range(tp % nv, 0.0, t_b0, t_b1)
+            ta0, ta1 = seg_range(tp // nv, t_a0, t_a1)
+            tb0, tb1 = seg_range(tp % nv, t_b0, t_b1)
             zones.append(np.stack([tp, ta0, ta1, tb0, tb1], axis=1))
     if pair.size:
-        ka0, ka1 = seg_range(va, 0.0, sa0, sa1)
-        kb0, kb1 = seg_range(vb, 0.0, sb0, sb1)
+        ka0, ka1 = seg_range(va, sa0, sa1)
+        kb0, kb1 = seg_range(vb, sb0, sb1)
         big = int(nseg.max()) + 2
         run_a, ext_a = _runs(pair, ka0, ka1, big)
         run_b, ext_b = _runs(pair, kb0, kb1, big)
@@ -297,7 +290,8 @@ def find_conflicts(
                                ext_b[1][zb], ext_b[2][zb]], axis=1))
     if not zones:
         return ()
-    z = np.unique(np.concatenate(zones).astype(np.int64), axis=0)  # sorted: pair, a, b
+    # Distinct zones sorted by pair, a-range, b-range.
+    z = _unique_rows(np.concatenate(zones).astype(np.int64), (nv * nv,) + (int(nseg.max()),) * 4)
     zpair, a_first, a_last, b_first, b_last = z.T
     both = np.flatnonzero((a_first == 0) & (b_first == 0))
     if both.size:
@@ -310,37 +304,113 @@ def find_conflicts(
             "neither can leave it first",
             vehicles=(a, b),
         )
-    return tuple(
-        _conflict((ids[p // nv], ids[p % nv]), ((f0, l0), (f1, l1)))
-        for p, f0, l0, f1, l1 in z.tolist()
-    )
+    return _conflicts_of_rows(z, ids, nv)
 
 
-if tuple(f.name for f in fields(Conflict)) == ("vehicles", "segments"):
-    def _conflict(vehicles: tuple[str, str], segments) -> Conflict:
-        # Thousands of zones: skip Conflict.__post_init__'s re-normalisation, whose result
-        # these (tuples of str and of int pairs) already are.
-        c = object.__new__(Conflict)
-        c.__dict__.update(vehicles=vehicles, segments=segments)
-        return c
-else:  # pragma: no cover - Conflict changed shape: use its constructor
-    _conflict = Conflict
+def _join(occ: _Occurrences, proximity: LaneProximity, nv: int):
+    """Rows ``(oi, box, oj, same)``: occurrence ``oi`` × a box of its lane × occurrence ``oj``
+    of the box's other lane by a later vehicle; ``same``: the box pairs a lane with itself.
+
+    Each unordered pair of vehicles comes once, as (earlier, later): lane-a boxes cover every
+    near pair of points. Rows come ordered by ``oi``, box, then ``oj``.
+    """
+    oi, box = _expand(proximity.box_ptr[occ.lane], np.diff(proximity.box_ptr)[occ.lane])
+    lb = proximity.box_b[box]
+    same = occ.lane[oi] == lb
+    # by_lane lists a lane's occurrences by vehicle, so the later vehicles' ones are a suffix
+    # of the lane's list, found by one searchsorted: no rows for the other half of the
+    # pairs are built only to be dropped.
+    first = np.searchsorted(occ.lane_vehicle, lb * nv + occ.vehicle[oi], side="right")
+    row, k = _expand(first, occ.lane_ptr[lb + 1] - first)
+    return oi[row], box[row], occ.by_lane[k], same[row]
 
 
-def _stretches(pair, oi, oj, occ, proximity, roadmap):
+def _expand(start: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(row, index)``: every index of ``start[r] : start[r] + count[r]`` with its ``r``.
+
+    Row-major, as ``concatenate([arange(s, s + c) for s, c in zip(start, count)])``.
+    """
+    row = np.repeat(np.arange(count.size), count)
+    # index = position in the output − (start of row r's block) + start[r]
+    index = np.arange(row.size) + np.repeat(start - (np.cumsum(count) - count), count)
+    return row, index
+
+
+def _unique_rows(z: np.ndarray, radix: Sequence[int]) -> np.ndarray:
+    """``np.unique(z, axis=0)`` for rows of non-negative ints below ``radix`` (per column).
+
+    ``np.unique(axis=0)`` sorts a structured view, about ten times slower than an argsort
+    of one mixed-radix int64 key; that key is used when it cannot overflow.
+    """
+    if z.shape[0] == 0 or math.prod(int(r) + 1 for r in radix) >= 2**63:
+        return np.unique(z, axis=0)
+    key = z[:, 0]
+    for c, r in enumerate(radix[1:], start=1):
+        key = key * (int(r) + 1) + z[:, c]
+    order = np.argsort(key)
+    key = key[order]
+    new = np.ones(key.size, dtype=bool)
+    new[1:] = key[1:] != key[:-1]
+    return z[order[new]]
+
+
+_FAST_CONFLICTS = tuple(f.name for f in fields(Conflict)) == ("vehicles", "segments")
+
+
+def _conflict(vehicles: tuple[str, str], segments) -> Conflict:
+    """One :class:`Conflict` from normalised fields (tuples of str and of int pairs)."""
+    if not _FAST_CONFLICTS:  # pragma: no cover - Conflict changed shape: use its constructor
+        return Conflict(vehicles, segments)
+    c = object.__new__(Conflict)
+    object.__setattr__(c, "vehicles", vehicles)
+    object.__setattr__(c, "segments", segments)
+    return c
+
+
+def _conflicts(vehicles: Sequence, segments: Sequence) -> list[Conflict]:
+    """:class:`Conflict` objects from normalised ``vehicles`` and ``segments`` fields.
+
+    Thousands of zones: skip ``Conflict.__post_init__``'s re-normalisation, whose result the
+    fields already are, and set the two fields of all objects with C-level ``map`` loops (as
+    the frozen dataclass's own ``__init__`` does, through ``object.__setattr__``).
+    """
+    if not _FAST_CONFLICTS:  # pragma: no cover - Conflict changed shape: use its constructor
+        return list(map(Conflict, vehicles, segments))
+    out = list(map(object.__new__, repeat(Conflict, len(vehicles))))
+    setattr_ = object.__setattr__
+    deque(map(setattr_, out, repeat("vehicles"), vehicles), maxlen=0)
+    deque(map(setattr_, out, repeat("segments"), segments), maxlen=0)
+    return out
+
+
+def _conflicts_of_rows(z: np.ndarray, ids: Sequence[str], nv: int) -> tuple[Conflict, ...]:
+    """The zones ``(pair, first_a, last_a, first_b, last_b)`` (sorted by pair) as Conflicts.
+
+    The zones of a pair share one ``vehicles`` tuple; the rest is built by ``zip``.
+    """
+    pair = z[:, 0]
+    start = np.flatnonzero(np.concatenate(([True], pair[1:] != pair[:-1])))
+    count = np.diff(np.append(start, pair.size))
+    names = [(ids[p // nv], ids[p % nv]) for p in pair[start].tolist()]
+    vehicles = list(chain.from_iterable(map(repeat, names, count.tolist())))
+    fa, la, fb, lb = z[:, 1:].T.tolist()
+    segments = list(zip(zip(fa, la), zip(fb, lb)))
+    return tuple(_conflicts(vehicles, segments))
+
+
+def _stretches(pair, off_a, off_b, lane, proximity, roadmap):
     """Shared same-direction stretches: ``(pair, δ, S0, S1, w)`` with ``S`` in A's arc length.
 
-    Two vehicles that drive the same lane (the same lane index, so the same direction) at
-    offsets ``o_a``, ``o_b`` have ``δ = o_b − o_a``; consecutive shared lanes with the same δ
-    join into one stretch. ``w`` is the widest band of its lanes.
+    The inputs are the join rows whose box pairs a lane with itself: two vehicles that drive
+    the same lane (the same lane index, so the same direction) at offsets ``o_a``, ``o_b``
+    have ``δ = o_b − o_a``; consecutive shared lanes with the same δ join into one stretch.
+    ``w`` is the widest band of its lanes. Stretches come sorted by pair.
     """
-    same = occ.lane[oi] == occ.lane[oj]
-    if not np.any(same):
+    if pair.size == 0:
         return None
-    p, i, j = pair[same], oi[same], oj[same]
-    lane = occ.lane[i]
-    delta = occ.offset_m[j] - occ.offset_m[i]
-    s0 = occ.offset_m[i]
+    p = pair
+    delta = off_b - off_a
+    s0 = off_a
     s1 = s0 + roadmap.lane_length_m[lane]
     # One row per (pair, lane) — boxes repeat them — then group by (pair, δ) and contiguity.
     key = np.round(delta, 6)
@@ -363,27 +433,35 @@ def _stretches(pair, oi, oj, occ, proximity, roadmap):
 def _absorbed(pair, sa0, sa1, sb0, sb1, st, h):
     """Rows (boxes between two lanes) lying on a shared stretch of their pair: the tiles of
     the stretch cover their near points, so the run machinery skips them."""
-    out = np.zeros(pair.size, dtype=bool)
     if st is None:
-        return out
-    sp, delta, s0, s1, w = st
-    order = np.argsort(sp, kind="stable")
-    sp, delta, s0, s1, w = sp[order], delta[order], s0[order], s1[order], w[order]
-    lo = np.searchsorted(sp, pair, side="left")
-    cnt = np.searchsorted(sp, pair, side="right") - lo
-    row = np.repeat(np.arange(pair.size), cnt)
-    k = lo[row] + _ranges(cnt)
+        return np.zeros(pair.size, dtype=bool)
+    sp, delta, s0, s1, w = st  # sorted by pair
     eps = 1e-6 + h
-    on = (
-        (sa0[row] >= s0[k] - eps) & (sa1[row] <= s1[k] + eps)
-        & (sb0[row] >= s0[k] + delta[k] - eps) & (sb1[row] <= s1[k] + delta[k] + eps)
-        & (sb0[row] - sa1[row] <= delta[k] + w[k]) & (sb1[row] - sa0[row] >= delta[k] - w[k])
-    )
-    out[row[on]] = True
+    # Per stretch, the bounds a row's box must lie within (computed once per stretch).
+    bounds = (s0 - eps, s1 + eps, s0 + delta - eps, s1 + delta + eps, delta + w, delta - w)
+    first = np.flatnonzero(np.concatenate(([True], sp[1:] != sp[:-1])))
+    n_of = np.diff(np.append(first, sp.size))
+    pos = np.minimum(np.searchsorted(sp[first], pair), first.size - 1)
+    k = first[pos]  # the pair's first stretch
+    n = np.where(sp[k] == pair, n_of[pos], 0)  # and how many it has
+
+    def on(k, sa0, sa1, sb0, sb1):
+        a0, a1, b0, b1, dmax, dmin = (b[k] for b in bounds)
+        return ((sa0 >= a0) & (sa1 <= a1) & (sb0 >= b0) & (sb1 <= b1)
+                & (sb0 - sa1 <= dmax) & (sb1 - sa0 >= dmin))
+
+    out = (n > 0) & on(k, sa0, sa1, sb0, sb1)
+    # Pairs with several stretches (rare): try the next ones on the rows not yet absorbed.
+    rest = np.flatnonzero((n > 1) & ~out)
+    j = 1
+    while rest.size:
+        out[rest] = on(k[rest] + j, sa0[rest], sa1[rest], sb0[rest], sb1[rest])
+        j += 1
+        rest = rest[(n[rest] > j) & ~out[rest]]
     return out
 
 
-def _tiles(st, tile_m, nv):
+def _tiles(st, tile_m):
     """Zones along each stretch: A in ``[S0 + kT, S0 + (k+1)T]``, B in the same ± δ ± w."""
     if st is None:
         return None
