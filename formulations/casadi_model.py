@@ -3,8 +3,11 @@
 Every zone time is affine in x = 1/v (see :mod:`formulations.model`), so the symbolic model is
 a handful of sparse matrix-vector products: the scipy matrices of
 :func:`~formulations.model.conflict_times` become sparse ``casadi.DM`` and multiply one
-``SX`` vector. Nothing loops over segments or conflicts in Python, and the model is built
-once per problem.
+``MX`` vector. Nothing loops over segments or conflicts in Python, and the model is built
+once per problem. ``MX`` rather than ``SX``: a sparse DM times an MX vector stays one matrix
+node, whose derivative is the matrix itself, while SX expands it into one scalar operation
+per nonzero; on the 3,000-zone warehouse jam ``nlpsol`` then took 28–41 s to set up
+(0.8 s with MX at 2,000 zones, and the solves on crossing lanes got faster too).
 
 For conflict c between vehicles a (first named) and b, with entry/exit times e, o:
 
@@ -131,14 +134,14 @@ class CasadiModel:
     """
 
     problem: Problem
-    z: ca.SX
-    x: ca.SX
-    travel: ca.SX  # mean travel time (release times dropped), scalar
+    z: ca.MX
+    x: ca.MX
+    travel: ca.MX  # mean travel time (release times dropped), scalar
     lbz: np.ndarray
     ubz: np.ndarray
     numeric: Gaps
     link: tuple | None  # (g, rhs): d, s linear equalities, or None when not disjunctive
-    disj: ca.SX | None  # (C,) d² − s² ≥ 0
+    disj: ca.MX | None  # (C,) d² − s² ≥ 0
     maps: tuple | None  # scipy (mid, kd, half, ks) to lift x to z
     build_time_s: float = 0.0
 
@@ -153,11 +156,11 @@ class CasadiModel:
         mid, kd, half, ks = self.maps
         return np.concatenate((x, mid @ x + kd, half @ x + ks))
 
-    def rows(self, a: sp.spmatrix) -> ca.SX:
-        """``a @ x`` for a scipy matrix over x, as SX rows (dense vector, possibly empty)."""
+    def rows(self, a: sp.spmatrix) -> ca.MX:
+        """``a @ x`` for a scipy matrix over x, as MX rows (dense vector, possibly empty)."""
         a = sp.csr_matrix(a)
         if a.shape[0] == 0:
-            return ca.SX(0, 1)
+            return ca.MX(0, 1)
         full = sp.hstack([a, sp.csr_matrix((a.shape[0], self.z.numel() - self.n))])
         return ca.densify(ca.mtimes(to_dm(full), self.z))
 
@@ -185,7 +188,7 @@ def build_model(
     lo, hi = bounds(problem)
     free = np.flatnonzero(forced_side(problem) < 0) if disjunctive else np.zeros(0, int)
     m = free.size
-    z = ca.SX.sym("z", n + 2 * m)
+    z = ca.MX.sym("z", n + 2 * m)
     x = z[:n]
     travel = ca.dot(ca.DM(objective_vector(problem)), x)
     link = disj = maps = None
@@ -254,9 +257,9 @@ def ipopt_options(*, verbose: bool, time_limit_s: float | None, tol: float) -> d
 
 
 def run_ipopt(
-    z: ca.SX,
-    f: ca.SX,
-    g: ca.SX,
+    z: ca.MX,
+    f: ca.MX,
+    g: ca.MX,
     *,
     z0: np.ndarray,
     lbz: np.ndarray,

@@ -174,7 +174,7 @@ class NLP(Formulation):
 
         def objective(model):
             v = 1.0 / model.x
-            jumps_sx = ca.mtimes(to_dm(jumps), v) if jumps.shape[0] else ca.SX(0, 1)
+            jumps_sx = ca.mtimes(to_dm(jumps), v) if jumps.shape[0] else ca.MX(0, 1)
             return model.travel + w * ca.sumsqr(jumps_sx)
 
         # 3. Free order: the disjunctive model decides the order.

@@ -12,7 +12,7 @@ already inside the zone: that conflict gets the linear "it leaves before the oth
 row instead of a free choice.
 
 The feasible set is a union of polyhedra (one per order), so the model is non-convex: it is
-solved locally by IPOPT through CasADi (exact sparse derivatives of an SX model built once per
+solved locally by IPOPT through CasADi (exact sparse derivatives of an MX model built once per
 problem from the sparse time maps), warm-started from the LP of the heuristic order (or of the
 imposed ``order``, or from the ``warm_start`` schedule). That LP point is itself a KKT point
 of the disjunctive model (near it, the feasible set is the polyhedron of its order), so from
