@@ -154,3 +154,47 @@ def test_held_order_restores_the_previous_plans_order(wh):
     from formulations.lp import order_lp
 
     assert backends.solve(order_lp(problem, held), "direct").status == "optimal"
+
+
+def _fcfs_reference(problem):
+    """FCFS per encounter written out zone pair by zone pair (independent of fcfs_order)."""
+    C = problem.n_conflicts
+    veh, seg = problem.conflict_vehicles, problem.conflict_segments
+    entry = problem.free_flow_times()[problem.conflict_time_indices()[:, :, 0]]
+    group = list(range(C))
+
+    def root(c):
+        while group[c] != c:
+            c = group[c]
+        return c
+
+    def touch(r, s):
+        return r[0] <= s[1] + 1 and s[0] <= r[1] + 1
+
+    for i in range(C):
+        for j in range(i + 1, C):
+            if tuple(veh[i]) == tuple(veh[j]) and touch(seg[i, 0], seg[j, 0]) \
+                    and touch(seg[i, 1], seg[j, 1]):
+                group[root(j)] = root(i)
+    out = []
+    for c in range(C):
+        inside = seg[c, :, 0] == 0
+        if inside.sum() == 1:
+            out.append(veh[c, int(np.argmax(inside))])
+            continue
+        members = [k for k in range(C) if root(k) == root(c)]
+        key = [min(-np.inf if seg[k, j, 0] == 0 else entry[k, j] for k in members)
+               for j in (0, 1)]
+        out.append(veh[c, 0] if key[0] <= key[1] else veh[c, 1])
+    return np.array(out)
+
+
+@pytest.mark.parametrize("kind, n_agvs, seed", [("jam", 8, 0), ("random", 20, 1)])
+def test_fcfs_order_matches_a_zone_by_zone_reference(kind, n_agvs, seed):
+    """On the random fleet 23 of 334 zones get a different first vehicle when encounters are
+    not merged, so the union of touching zones is exercised."""
+    from traffic_opt.geometry import make_scenario
+
+    p = make_scenario(kind, n_agvs=n_agvs, seed=seed).to_problem()
+    assert p.n_conflicts > 50  # follow tiles: many zones per encounter
+    np.testing.assert_array_equal(fcfs_order(p), _fcfs_reference(p))
