@@ -104,7 +104,7 @@ def test_a_failed_tick_keeps_the_previous_plan(wh, monkeypatch):
     tms.tick(0.0, [VehicleState(v, it, 0.0) for v, it in its.items()])
     good = tms.active
 
-    def boom(problem):
+    def boom(problem, keys=()):
         raise InfeasibleError("planted")
 
     monkeypatch.setattr(tms, "_plan_once", boom)
@@ -138,12 +138,11 @@ def test_held_order_restores_the_previous_plans_order(wh):
     states = [_state(tms, v, it, 1.0) for v, it in its.items()]
     problem, keys, _ = tms._build(1.0, states, tms._zones_for(states))
     assert problem.n_conflicts > 0
-    tms._keys = keys
     veh = problem.conflict_vehicles
     base = fcfs_order(problem)
     forced = (problem.conflict_segments[:, :, 0] == 0).sum(axis=1) == 1
     flipped = np.where(forced, base, np.where(base == veh[:, 0], veh[:, 1], veh[:, 0]))
-    held = tms._held_order(problem, flipped)
+    held = tms._held_order(problem, keys, flipped)
     assert held is not None
     ids = problem.vehicle_ids
     for c, key in enumerate(keys):

@@ -595,7 +595,6 @@ class TMS:
         self._zone_key: tuple = ()
         self._zones = np.zeros((0, 6), dtype=int)
         self._last_tick_s = -math.inf
-        self._keys: list = []  # zone keys of the problem being planned
 
     # ---- public ----------------------------------------------------------------------------
 
@@ -632,9 +631,8 @@ class TMS:
         except (ProblemError, InfeasibleError) as exc:
             return self._fail(t_s, states, t_start, t1 - t0, time.perf_counter() - t1, 0.0, exc)
         t2 = time.perf_counter()
-        self._keys = conflicts_key  # for the order held from the previous plan
         try:
-            result = self._plan(problem)
+            result = self._plan(problem, conflicts_key)
         except (InfeasibleError, SolverError, ProblemError) as exc:
             return self._fail(t_s, states, t_start, t1 - t0, t2 - t1,
                               time.perf_counter() - t2, exc, problem)
@@ -756,9 +754,10 @@ class TMS:
             keys.append((ids[ia], ids[ib], its[ia], its[ib], ga, gb))
         return conflicts, keys
 
-    def _plan(self, problem: Problem) -> Plan:
+    def _plan(self, problem: Problem, keys: Sequence = ()) -> Plan:
+        """Plan ``problem``; ``keys`` name its zones across ticks (see :meth:`_held_order`)."""
         try:
-            return self._plan_once(problem)
+            return self._plan_once(problem, keys)
         except SolverError:
             if not any(v.a0_mps2 for v in problem.vehicles):
                 raise
@@ -766,10 +765,10 @@ class TMS:
             # braking hard at low speed): retry from a = 0 (the speed stays continuous).
             calm = Problem(tuple(dataclasses.replace(v, a0_mps2=0.0) for v in problem.vehicles),
                            problem.conflicts, problem.clearance_time_s, problem.geometry)
-            out = self._plan_once(calm)
+            out = self._plan_once(calm, keys)
             return out.with_(extra={**out.extra, "a0_reset": True})
 
-    def _plan_once(self, problem: Problem) -> Plan:
+    def _plan_once(self, problem: Problem, keys: Sequence = ()) -> Plan:
         from .api import plan, smooth
 
         kw = {"formulation_options": self.formulation_options,
@@ -778,7 +777,7 @@ class TMS:
             # Candidate orders, checked by a cheap LP first: an infeasible order would cost
             # the formulation's infeasibility diagnosis (seconds on large problems).
             direct = self.formulation == "lp" and set(self.formulation_options) <= _LP_DIRECT
-            for order in self._candidate_orders(problem):
+            for order in self._candidate_orders(problem, keys):
                 if direct:  # one LP solve serves as feasibility test and as Step 1
                     schedule = _order_schedule(problem, order, self.formulation_options)
                     if schedule is None:
@@ -819,13 +818,13 @@ class TMS:
                     vehicles=problem.vehicle_ids)
         return plan(problem, self.formulation, self.smoother, **kw)
 
-    def _candidate_orders(self, problem: Problem):
+    def _candidate_orders(self, problem: Problem, keys: Sequence):
         """Crossing orders to try, best guess first; each built only when the one before
         it failed (the heuristic costs milliseconds on thousands of zones)."""
         fcfs = fcfs_order(problem) if self.order_rule == "fcfs" else None
         if fcfs is not None:
             yield fcfs
-        held = self._held_order(problem, fcfs)
+        held = self._held_order(problem, keys, fcfs)
         if held is not None:
             yield held
         try:
@@ -833,15 +832,16 @@ class TMS:
         except InfeasibleError:
             return
 
-    def _held_order(self, problem: Problem, base: np.ndarray | None) -> np.ndarray | None:
+    def _held_order(self, problem: Problem, keys: Sequence,
+                    base: np.ndarray | None) -> np.ndarray | None:
         """The previous plan's order on the zones it knew, ``base`` (FCFS) on new ones.
 
         After a new assignment FCFS can contradict itself across the encounters of a long
         itinerary; the previous plan's order was feasible and the vehicles have been
         executing it, so holding it is the natural receding-horizon guess. A vehicle
-        inside a zone still goes first. ``None`` when there is nothing to hold.
+        inside a zone still goes first. ``keys`` are the zones' identities across ticks (one
+        per conflict, from :meth:`_build`). ``None`` when there is nothing to hold.
         """
-        keys = self._keys
         if self.active is None or not self.active.order or not keys:
             return None
         if base is None:
