@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_smoothers import make_schedule
 
 import traffic_opt as to
 from traffic_opt import Problem, Schedule, Vehicle
@@ -22,19 +23,8 @@ from traffic_opt.smoothing.trajectory import piece_range
 
 
 def _schedule(seed, n_vehicles=4, n_segments=14, wait_share=0.2, **limits):
-    rng = np.random.default_rng(seed)
-    vehicles, speeds = [], []
-    for i in range(n_vehicles):
-        L = rng.uniform(0.7, 1.3, n_segments)
-        sp = rng.uniform(0.4, 1.5, n_segments)
-        wait = rng.random(n_segments) < wait_share
-        sp[wait] = rng.uniform(0.02, 0.08, wait.sum())  # slow: three-phase segments
-        vehicles.append(
-            Vehicle(f"v{i}", length_m=L, v_min_mps=np.full(n_segments, 0.01),
-                    v_max_mps=np.full(n_segments, 1.5), release_time_s=float(i), **limits)
-        )
-        speeds.append(sp)
-    return Schedule(Problem(tuple(vehicles)), "optimal", speed_mps=np.concatenate(speeds))
+    """``make_schedule`` of test_smoothers with this file's larger defaults."""
+    return make_schedule(seed, n_vehicles, n_segments, wait_share, **limits)
 
 
 def _crossing():
