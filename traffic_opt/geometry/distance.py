@@ -439,22 +439,20 @@ class _Table:
         keep[:] = True
         keep[ends - n] = False
         self.stop = allv[keep]
-        # Keys shifted so that the lists follow one another.
-        lo, hi = allv[ends - n], allv[ends]
-        base = np.concatenate(([0.0], np.cumsum(hi - lo + 1.0)[:-1]))
-        self.shift = base - lo
-        self.keys = self.start + np.repeat(self.shift, n)
+        # One sorted array for all lists: complex numbers sort by real part, then imaginary,
+        # so (list, value) keys keep each list's values in order, exactly.
+        self.keys = _owner_keys(np.repeat(np.arange(n.size), n), self.start)
 
     def find(self, owner, q):
-        i = np.searchsorted(self.keys, q + self.shift[owner], side="right") - 1
-        first, last = self.first[owner], self.last[owner]
-        i = np.minimum(np.maximum(i, first), last)
-        while True:  # the shift may round: step to the exact interval
-            down = (q < self.start[i]) & (i > first)
-            up = (q >= self.stop[i]) & (i < last)
-            if not (down.any() or up.any()):
-                return i
-            i = i - down + up
+        i = np.searchsorted(self.keys, _owner_keys(owner, q), side="right") - 1
+        return np.minimum(np.maximum(i, self.first[owner]), self.last[owner])
+
+
+def _owner_keys(owner, values) -> np.ndarray:
+    """``owner + i·values`` built part by part (``1j * inf`` would give a nan real part)."""
+    keys = np.empty(np.shape(values), dtype=complex)
+    keys.real, keys.imag = owner, values
+    return keys
 
 
 def _piece_speed_bound(coeffs, h):
