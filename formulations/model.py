@@ -170,25 +170,108 @@ def notch_ratio(a_max_mps2: float, v_max_mps: np.ndarray, length_m: np.ndarray) 
 
 
 def _min_travel_time(
-    distance_m: np.ndarray, v0_mps: float, a_mps2: float, j_mps3: float | None = None
+    distance_m: np.ndarray, v0_mps, a_mps2, j_mps3=None
 ) -> np.ndarray:
     """Shortest time to cover ``distance_m`` from speed v0 with acceleration at most a.
 
     With a jerk limit ``j`` and a start from rest (v0 = 0, a0 = 0) the acceleration can only
     grow as ``j t`` up to ``a``: s(t) = j t³/6 for t ≤ a/j, then a t²/2 − a² t/(2j) + a³/(6j²);
     the time is the inverse of that (v_max is enforced separately by the bounds on x).
+    ``v0_mps``, ``a_mps2`` and ``j_mps3`` broadcast against ``distance_m``; a NaN (or
+    ``None``) jerk limit, or v0 > 0, means the acceleration limit alone.
     """
     d = np.asarray(distance_m, dtype=float)
-    t_acc = (np.sqrt(v0_mps**2 + 2.0 * a_mps2 * d) - v0_mps) / a_mps2
-    if j_mps3 is None or v0_mps != 0.0:
+    v0 = np.asarray(v0_mps, dtype=float)
+    a = np.asarray(a_mps2, dtype=float)
+    t_acc = (np.sqrt(v0**2 + 2.0 * a * d) - v0) / a
+    if j_mps3 is None:
         return t_acc
-    a, j = a_mps2, j_mps3
-    t1 = a / j
-    s1 = j * t1**3 / 6.0
-    c = a**3 / (6.0 * j**2) - d
+    j = np.asarray(j_mps3, dtype=float)
+    use = np.isfinite(j) & (v0 == 0.0)
+    if not np.any(use):
+        return t_acc
+    j = np.where(use, j, 1.0)  # placeholder where unused, keeps the arithmetic finite
+    s1 = a**3 / (6.0 * j**2)  # distance covered while the acceleration ramps up (t = a/j)
+    c = s1 - d
     t_late = (a**2 / (2.0 * j) + np.sqrt(np.maximum(a**4 / (4.0 * j**2) - 2.0 * a * c, 0.0))) / a
     t_jerk = np.where(d <= s1, np.cbrt(6.0 * d / j), t_late)
-    return np.maximum(t_acc, t_jerk)
+    return np.where(use, np.maximum(t_acc, t_jerk), t_acc)
+
+
+def _vehicle_array(problem: Problem, name: str, default: float | None = None) -> np.ndarray:
+    """One attribute per vehicle as floats, NaN where it is ``None`` (and no default)."""
+    fill = np.nan if default is None else float(default)
+    return np.fromiter(
+        (fill if (x := getattr(v, name)) is None else x for v in problem.vehicles),
+        dtype=float, count=problem.n_vehicles,
+    )
+
+
+@dataclass(frozen=True)
+class _Rows:
+    """Rows of ``A x ≤ b`` under construction: COO triplets plus, per row, the sort key
+    (vehicle, block, index) that puts every vehicle's rows together, block by block."""
+
+    row: np.ndarray
+    col: np.ndarray
+    val: np.ndarray
+    rhs: np.ndarray
+    key: tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _assemble(problem: Problem, parts: list[_Rows]) -> tuple[sp.csr_matrix, np.ndarray]:
+    sizes = [p.rhs.size for p in parts]
+    first = np.concatenate(([0], np.cumsum(sizes)))
+    row = np.concatenate([p.row + f for p, f in zip(parts, first)] + [np.zeros(0, int)])
+    col = np.concatenate([p.col for p in parts] + [np.zeros(0, int)])
+    val = np.concatenate([p.val for p in parts] + [np.zeros(0)])
+    rhs = np.concatenate([p.rhs for p in parts] + [np.zeros(0)])
+    keys = [np.concatenate([p.key[i] for p in parts] + [np.zeros(0, int)]) for i in range(3)]
+    order = np.lexsort((keys[2], keys[1], keys[0]))
+    new_row = np.empty(order.size, dtype=int)
+    new_row[order] = np.arange(order.size)
+    a = sp.csr_matrix((val, (new_row[row], col)), shape=(rhs.size, problem.n_segments))
+    return a, rhs[order]
+
+
+def _range_rows(problem: Problem, flat_first: np.ndarray, count: np.ndarray, rhs, key) -> _Rows:
+    """Rows ``−Σ ℓ_j x_j ≤ rhs`` over ``count[r]`` segments from flat index ``flat_first[r]``."""
+    row = np.repeat(np.arange(count.size), count)
+    col = np.repeat(flat_first - np.concatenate(([0], np.cumsum(count)[:-1])), count)
+    col = col + np.arange(row.size)
+    return _Rows(row, col, -problem.length_m[col], np.asarray(rhs, dtype=float), key)
+
+
+def _end_rows(problem: Problem, a_mps2: np.ndarray, j_mps3: np.ndarray) -> list[_Rows]:
+    """Start and end rows of every vehicle with a finite acceleration limit ``a_mps2[i]``
+    (and jerk limit ``j_mps3[i]``, NaN for none)."""
+    veh = problem.segment_vehicle
+    off = problem.offsets
+    free = problem.length_m / problem.v_max_mps
+    local = np.arange(problem.n_segments) - off[veh]
+    start_m = np.concatenate([v.segment_start_m[:-1] for v in problem.vehicles])
+    end_m = np.concatenate([v.segment_start_m[1:] for v in problem.vehicles])
+    total_m = end_m[off[1:] - 1][veh]
+    free_start = np.concatenate([np.cumsum(free[off[i] : off[i + 1]])
+                                 for i in range(problem.n_vehicles)])
+    free_end = np.concatenate([np.cumsum(free[off[i] : off[i + 1]][::-1])[::-1]
+                               for i in range(problem.n_vehicles)])
+    has = np.isfinite(a_mps2)[veh]
+    a = np.where(has, a_mps2[veh], 1.0)
+    j = j_mps3[veh]
+    a0 = _vehicle_array(problem, "a0_mps2")[veh]
+    v0 = _vehicle_array(problem, "v0_mps")[veh]
+    # Start: Σ_{j≤k} ℓ_j x_j ≥ t_min(S_{k+1}); only rows that bind beyond v_max.
+    t_start = _min_travel_time(end_m, v0, a, np.where(a0 == 0.0, j, np.nan))
+    k = np.flatnonzero(has & (t_start > free_start + 1e-12))
+    start = _range_rows(problem, off[veh[k]], local[k] + 1, -t_start[k],
+                        (veh[k], np.full(k.size, 3), local[k]))
+    # End: Σ_{j≥k} ℓ_j x_j ≥ t_min(S_n − S_k) from rest (time reversal of a stop).
+    t_end = _min_travel_time(total_m - start_m, 0.0, a, j)
+    k = np.flatnonzero(has & (t_end > free_end + 1e-12))
+    end = _range_rows(problem, k, np.diff(off)[veh[k]] - local[k], -t_end[k],
+                      (veh[k], np.full(k.size, 4), local[k]))
+    return [start, end]
 
 
 def kinematic_constraints(
@@ -206,72 +289,41 @@ def kinematic_constraints(
       to the goal.
 
     Vehicles without ``a_max_mps2`` use ``a_max_default_mps2``; if that is ``None`` too they
-    get no rows.
+    get no rows. The rows come vehicle by vehicle, in the order of this list; the
+    construction is vectorised over all segments of all vehicles.
     """
-    rows, cols, vals, rhs = [], [], [], []
-    r = 0
-    for i, v in enumerate(problem.vehicles):
-        a_max = v.a_max_mps2 if v.a_max_mps2 is not None else a_max_default_mps2
-        if a_max is None:
-            continue
-        off = int(problem.offsets[i])
-        n = v.n_segments
-        rho = speed_ratio(a_max, np.maximum(v.v_max_mps[:-1], v.v_max_mps[1:]),
-                          np.minimum(v.length_m[:-1], v.length_m[1:]))
-        k = np.flatnonzero(np.isfinite(rho))
-        m = 2 * k.size
-        p = np.concatenate((k, k + 1)) + off  # x_p − ρ x_q ≤ 0, both directions
-        q = np.concatenate((k + 1, k)) + off
-        rr = r + np.arange(m)
-        rows += np.concatenate((rr, rr)).tolist()
-        cols += np.concatenate((p, q)).tolist()
-        vals += np.concatenate((np.ones(m), -np.tile(rho[k], 2))).tolist()
-        rhs += [0.0] * m
-        r += m
-        if NOTCH_ROWS and n >= 3:
-            # 2 x_k − r₁ (x_{k−1} + x_{k+1}) ≤ 0: a dip deeper than r₁ below the mean of its
-            # neighbours is not allowed; monotone ramps (x_{k±1} = x_k ρ^{±1}) are never cut,
-            # since (ρ + 1/ρ)/2 ≥ 1 ≤ r₁
-            vm = np.maximum(np.maximum(v.v_max_mps[:-2], v.v_max_mps[1:-1]), v.v_max_mps[2:])
-            r1 = notch_ratio(a_max, vm, v.length_m[1:-1])
-            k = np.flatnonzero(np.isfinite(r1)) + 1
-            rr = r + np.arange(k.size)
-            rows += np.concatenate((rr, rr, rr)).tolist()
-            cols += (np.concatenate((k, k - 1, k + 1)) + off).tolist()
-            vals += np.concatenate((np.full(k.size, 2.0), -r1[k - 1], -r1[k - 1])).tolist()
-            rhs += [0.0] * k.size
-            r += k.size
-        jm = getattr(v, "j_max_mps3", None)
-        r = _end_rows(v, off, MIN_JERK_ACCEL_SHARE * a_max,
-                      None if jm is None else MIN_JERK_JERK_SHARE * jm, r, rows, cols, vals, rhs)
-    a_mat = sp.csr_matrix((vals, (rows, cols)), shape=(r, problem.n_segments))
-    return a_mat, np.array(rhs, dtype=float)
-
-
-def _end_rows(v, off, a, jerk, r, rows, cols, vals, rhs) -> int:
-    """Append the start and end rows of one vehicle (acceleration ``a``, jerk ``jerk``);
-    returns the next row number."""
-    n = v.n_segments
-    s = v.segment_start_m
-    # Start: Σ_{j≤k} ℓ_j x_j ≥ t_min(S_{k+1}); only rows that bind beyond v_max.
-    t_start = _min_travel_time(s[1:], v.v0_mps, a, jerk if v.a0_mps2 == 0.0 else None)
-    free_start = np.cumsum(v.length_m / v.v_max_mps)
-    for k in np.flatnonzero(t_start > free_start + 1e-12):
-        rows += [r] * (k + 1)
-        cols += list(range(off, off + k + 1))
-        vals += list(-v.length_m[: k + 1])
-        rhs.append(-float(t_start[k]))
-        r += 1
-    # End: Σ_{j≥k} ℓ_j x_j ≥ t_min(S_n − S_k) from rest (time reversal of a stop).
-    t_end = _min_travel_time(s[-1] - s[:-1], 0.0, a, jerk)
-    free_end = np.cumsum((v.length_m / v.v_max_mps)[::-1])[::-1]
-    for k in np.flatnonzero(t_end > free_end + 1e-12):
-        rows += [r] * (n - k)
-        cols += list(range(off + k, off + n))
-        vals += list(-v.length_m[k:])
-        rhs.append(-float(t_end[k]))
-        r += 1
-    return r
+    a_max = _vehicle_array(problem, "a_max_mps2", a_max_default_mps2)
+    j_max = _vehicle_array(problem, "j_max_mps3")
+    veh, ell, vmax = problem.segment_vehicle, problem.length_m, problem.v_max_mps
+    local = np.arange(problem.n_segments) - problem.offsets[veh]
+    parts = []
+    # ratio rows on every boundary (k, k+1) of a vehicle with a limit
+    k = np.flatnonzero((veh[1:] == veh[:-1]) & np.isfinite(a_max[veh[:-1]]))
+    rho = speed_ratio(a_max[veh[k]], np.maximum(vmax[k], vmax[k + 1]),
+                      np.minimum(ell[k], ell[k + 1]))
+    keep = np.isfinite(rho)
+    k, rho = k[keep], rho[keep]
+    m = k.size
+    for block, (p, q) in enumerate(((k, k + 1), (k + 1, k))):  # x_p − ρ x_q ≤ 0
+        rr = np.arange(m)
+        parts.append(_Rows(np.concatenate((rr, rr)), np.concatenate((p, q)),
+                           np.concatenate((np.ones(m), -rho)), np.zeros(m),
+                           (veh[k], np.full(m, block), local[k])))
+    if NOTCH_ROWS:
+        # 2 x_k − r₁ (x_{k−1} + x_{k+1}) ≤ 0: a dip deeper than r₁ below the mean of its
+        # neighbours is not allowed; monotone ramps (x_{k±1} = x_k ρ^{±1}) are never cut,
+        # since (ρ + 1/ρ)/2 ≥ 1 ≤ r₁
+        k = np.flatnonzero((veh[2:] == veh[:-2]) & np.isfinite(a_max[veh[:-2]])) + 1
+        vm = np.maximum(np.maximum(vmax[k - 1], vmax[k]), vmax[k + 1])
+        r1 = notch_ratio(a_max[veh[k]], vm, ell[k])
+        keep = np.isfinite(r1)
+        k, r1 = k[keep], r1[keep]
+        rr = np.arange(k.size)
+        parts.append(_Rows(np.concatenate((rr, rr, rr)), np.concatenate((k, k - 1, k + 1)),
+                           np.concatenate((np.full(k.size, 2.0), -r1, -r1)), np.zeros(k.size),
+                           (veh[k], np.full(k.size, 2), local[k])))
+    parts += _end_rows(problem, MIN_JERK_ACCEL_SHARE * a_max, MIN_JERK_JERK_SHARE * j_max)
+    return _assemble(problem, parts)
 
 
 def necessary_kinematic_constraints(
@@ -289,13 +341,5 @@ def necessary_kinematic_constraints(
     plan with that order whose smoothed trajectories keep within the limits
     (``benchmarks.drivability``).
     """
-    rows, cols, vals, rhs = [], [], [], []
-    r = 0
-    for i, v in enumerate(problem.vehicles):
-        a_max = v.a_max_mps2 if v.a_max_mps2 is not None else a_max_default_mps2
-        if a_max is None:
-            continue
-        r = _end_rows(v, int(problem.offsets[i]), a_max, getattr(v, "j_max_mps3", None), r,
-                      rows, cols, vals, rhs)
-    a_mat = sp.csr_matrix((vals, (rows, cols)), shape=(r, problem.n_segments))
-    return a_mat, np.array(rhs, dtype=float)
+    a_max = _vehicle_array(problem, "a_max_mps2", a_max_default_mps2)
+    return _assemble(problem, _end_rows(problem, a_max, _vehicle_array(problem, "j_max_mps3")))

@@ -197,3 +197,37 @@ def test_drivable_lower_bound_is_below_every_drivable_plan():
     assert plan.report.limits_ok
     assert one.mean_travel_time_s <= lb + 1e-9
     assert lb <= plan.schedule.mean_travel_time_s + 1e-9
+
+
+@pytest.mark.parametrize("rows", ["kinematic_constraints", "necessary_kinematic_constraints"])
+def test_fleet_rows_are_the_vehicles_rows_stacked(rows):
+    """The rows are built vectorised over all vehicles at once: they must be, vehicle by
+    vehicle, the rows of that vehicle alone, shifted to its columns. Mixed fleet: a vehicle
+    without limits (only the default applies), one moving at the start, one accelerating
+    from rest, one without a jerk limit, varying lengths and v_max."""
+    import scipy.sparse as sp
+
+    import formulations.model as model
+
+    rng = np.random.default_rng(3)
+
+    def veh(vid, **kw):
+        n = int(rng.integers(3, 12))
+        return Vehicle(vid, length_m=rng.uniform(0.3, 3.0, n), v_min_mps=np.full(n, 0.05),
+                       v_max_mps=rng.choice([0.5, 1.0, 1.5], n), **kw)
+
+    fleet = (
+        veh("plain"),
+        veh("moving", v0_mps=0.8, a0_mps2=0.2, a_max_mps2=1.0, j_max_mps3=2.0),
+        veh("pushing", a0_mps2=0.3, a_max_mps2=0.7, j_max_mps3=1.5),
+        veh("nojerk", a_max_mps2=0.5),
+        veh("rest", a_max_mps2=1.0, j_max_mps3=2.0),
+    )
+    for default in (None, 0.8):
+        a, b = getattr(model, rows)(Problem(fleet), default)
+        blocks = [getattr(model, rows)(Problem((v,)), default) for v in fleet]
+        np.testing.assert_array_equal(a.toarray(), sp.block_diag([m for m, _ in blocks]).toarray())
+        np.testing.assert_array_equal(b, np.concatenate([r for _, r in blocks]))
+    # the vehicle without limits gets rows only from the default
+    a, _ = model.kinematic_constraints(Problem(fleet[:1]))
+    assert a.shape[0] == 0
