@@ -26,6 +26,12 @@ LP + spline, whose limits cannot be met, so its QP minimises the excess over man
 A scenario whose crossing order the heuristic cannot make feasible is listed as such and
 skipped (it says nothing about drivability). ``--quick`` runs one random scenario and two
 repeats.
+
+``--sweep`` checks how robust the drivable variant is instead: ``lp`` with the kinematic rows
+and the ``spline`` smoother (one run each, untimed) on the jam and on random warehouses with
+10, 20 and 30 AGVs (``--seeds`` seeds each), one line per scenario (ΔT against the one-stage
+LP, share of vehicles over a_max, peaks, plan status; ``limits_exceeded`` with no vehicle
+over a_max means a jerk excess), then the number of scenarios with any vehicle over a_max.
 """
 
 from __future__ import annotations
@@ -136,6 +142,37 @@ def run_one(problem, form, fopts, smoother, repeats):
     return fig
 
 
+def sweep(sizes=(10, 20, 30), seeds: int = 12) -> None:
+    """Robustness of ``lp`` (kinematic rows) + ``spline`` over many scenarios (untimed)."""
+    from traffic_opt.geometry import make_scenario
+
+    cases = [("jam", n, None) for n in sizes] + [("random", n, s) for n in sizes
+                                                 for s in range(seeds)]
+    print(f"{'scenario':<16} {'ΔT %':>6} {'>a_max':>7} {'peak|a|':>8} {'peak|j|':>8}  status")
+    n_run, n_over, n_jerk, dts = 0, 0, 0, []
+    for kind, n, seed in cases:
+        name = f"{kind}-{n}" + ("" if seed is None else f" s{seed}")
+        try:
+            p = make_scenario(kind, n_agvs=n, **({} if seed is None else {"seed": seed}))
+            p = p.to_problem()
+            t_ref = to.solve(p, "lp").mean_travel_time_s
+            pl = to.smooth(to.solve(p, "lp", kinematic=True), "spline")
+        except (InfeasibleError, to.ProblemError) as exc:
+            print(f"{name:<16} skipped: {str(exc).split('.')[0]}"[:120])
+            continue
+        f = figures(pl)
+        dt = 100 * (f["T"] / t_ref - 1)
+        n_run += 1
+        n_over += f["over"] > 0
+        n_jerk += f["over"] == 0 and pl.status == "limits_exceeded"
+        dts.append(dt)
+        print(f"{name:<16} {dt:6.2f} {100 * f['over']:6.0f}% {f['peak_a']:8.3f} "
+              f"{f['peak_j']:8.3f}  {pl.status}")
+    if n_run:
+        print(f"\n{n_run} scenarios: {n_over} with a vehicle over a_max, {n_jerk} more over j_max "
+              f"only; ΔT {min(dts):.2f} … {max(dts):.2f} % (median {np.median(dts):.2f} %)")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.drivability")
     ap.add_argument("--agvs", type=int, default=30)
@@ -143,7 +180,14 @@ def main(argv=None) -> None:
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--only", nargs="*", default=None, help="formulation labels to run")
+    ap.add_argument("--sweep", action="store_true",
+                    help="robustness of lp kin + spline over many scenarios (untimed)")
+    ap.add_argument("--seeds", type=int, default=12, help="random seeds per size (--sweep)")
     ns = ap.parse_args(argv)
+    if ns.sweep:
+        print(machine())
+        sweep(seeds=ns.seeds)
+        return
     if ns.quick:
         ns.random, ns.repeats = 1, 2
     print(machine())

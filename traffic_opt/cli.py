@@ -173,10 +173,9 @@ def _cmd_demo(args) -> int:
     if over:
         print(f"  {len(over)} of {problem.n_vehicles} vehicles exceed their a_max/j_max: a "
               "minimum-time schedule is bang-bang (rest to v_max in one segment)")
-        drivable = plan(problem, "lp", "spline",
-                        formulation_options={"kinematic": True, "lexicographic": True})
+        drivable = plan(problem, "lp", "spline", formulation_options={"kinematic": True})
         m = drivable.metrics()
-        print(f"drivable variant (lp kinematic + lexicographic, spline smoother): status "
+        print(f"drivable variant (lp with kinematic rows, spline smoother): status "
               f"{drivable.status}, mean travel time {drivable.schedule.mean_travel_time_s:.3f} s "
               f"(+{100 * (drivable.schedule.mean_travel_time_s / s.mean_travel_time_s - 1):.1f} "
               f"%), peak |a| {m.peak_abs_a_mps2.max():.3f} m/s², peak |j| "
