@@ -249,6 +249,13 @@ class Itinerary:
                 f"{self.n_segments} segments, dwells {list(self.dwell_s)} s)")
 
 
+def _inside(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """Per conflict: which vehicle is inside the zone now (range from segment 0), ``(C, 2)``,
+    and whether exactly one is (that one must go first)."""
+    inside = problem.conflict_segments[:, :, 0] == 0
+    return inside, inside.any(axis=1) & ~inside.all(axis=1)
+
+
 def fcfs_order(problem: Problem) -> np.ndarray:
     """First-come-first-served crossing order, per *encounter* of two vehicles.
 
@@ -267,7 +274,7 @@ def fcfs_order(problem: Problem) -> np.ndarray:
     veh = problem.conflict_vehicles
     seg = problem.conflict_segments
     entry = problem.free_flow_times()[problem.conflict_time_indices()[:, :, 0]]
-    inside = seg[:, :, 0] == 0
+    inside, forced = _inside(problem)
     # Encounters: connected components of "same pair, ranges touching on both vehicles",
     # with every within-pair candidate couple generated at once (zones sorted by pair).
     pair = veh[:, 0] * problem.n_vehicles + veh[:, 1]
@@ -290,7 +297,6 @@ def fcfs_order(problem: Problem) -> np.ndarray:
     best = np.full((int(root.max()) + 1, 2), np.inf)
     np.minimum.at(best, root, key)
     win = np.argmin(best[root], axis=1)  # 0: the pair's first vehicle
-    forced = inside.any(axis=1) & ~inside.all(axis=1)
     win = np.where(forced, np.argmax(inside, axis=1), win)
     return veh[np.arange(C), win]
 
@@ -851,10 +857,8 @@ class TMS:
         prev = self.active.order
         held = np.array([index.get(prev.get(k), -1) for k in keys], dtype=int)
         veh = problem.conflict_vehicles
-        seg = problem.conflict_segments
         ok = (held >= 0) & ((held == veh[:, 0]) | (held == veh[:, 1]))
-        inside = seg[:, :, 0] == 0
-        ok &= ~(inside.any(axis=1) & ~inside.all(axis=1))  # the forced order stays
+        ok &= ~_inside(problem)[1]  # the forced order stays
         if not ok.any():
             return None
         out = base.copy()
