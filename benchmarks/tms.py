@@ -8,6 +8,11 @@ time is recorded: zones (only when itineraries change), problem build, Step 1, S
 verification (``traffic_opt.plan``), all included. Medians over the ticks of the run (the
 first tick, which computes the zones, is reported separately). Target (issue 7): median
 under 20 ms with ``lp`` + ``paper``.
+
+With ``lp`` in the list a ``lp drivable`` run follows: the kinematic rows, the ``spline``
+smoother and ``TMS(continuation=True)`` (the previous plan kept feasible and preferred), the
+closed loop whose plans stay within a_max and j_max; its ``optimal`` column counts the ticks
+whose plan the verifier found within the limits (the others are ``limits_exceeded``).
 """
 
 from __future__ import annotations
@@ -24,11 +29,16 @@ from traffic_opt.tms import TMS, Itinerary
 from ._timing import machine
 
 
-def run(formulation: str, smoother: str, n_agvs: int, t_max_s: float, plane_check=True):
+def run(formulation: str, smoother: str, n_agvs: int, t_max_s: float, plane_check=True,
+        drivable=False):
     sc = warehouse_jam(n_agvs)
     its = {vid: Itinerary((p,)) for vid, p in zip(sc.ids, sc.paths)}
+    options = {"time_limit_s": 5.0} if formulation != "lp" else None
+    extra = {}
+    if drivable:
+        options, smoother, extra = {"kinematic": True}, "spline", {"continuation": True}
     tms = TMS(sc.roadmap, formulation=formulation, smoother=smoother, plane_check=plane_check,
-              formulation_options={"time_limit_s": 5.0} if formulation != "lp" else None)
+              formulation_options=options, **extra)
     res = Simulation.from_itineraries(sc.roadmap, its, tms=tms,
                                       config=SimConfig(t_max_s=t_max_s, record_every_s=None)
                                       ).run()
@@ -48,15 +58,15 @@ def main(argv=None) -> None:
     print(f"closed loop on warehouse_jam({args.agvs}), smoother {args.smoother!r}, period 1 s")
     print(f"{'formulation':17} {'ticks':>5} {'first ms':>9} {'median ms':>9} {'p90 ms':>8} "
           f"{'max ms':>8} {'zones':>6} {'build':>6} {'solve+v':>7} {'smooth':>6} {'failed':>6} "
-          f"{'mission s':>9} {'collisions':>10}")
-    runs = [(f, True) for f in args.formulations.split(",")]
+          f"{'mission s':>9} {'collisions':>10} {'optimal':>7}")
+    runs = [(f, True, False) for f in args.formulations.split(",")]
     if "lp" in args.formulations.split(","):
-        runs.insert(1, ("lp", False))
-    for f, plane in runs:
+        runs[1:1] = [("lp", False, False), ("lp", True, True)]
+    for f, plane, drivable in runs:
         t_max = args.t_max if args.t_max is not None else (3600.0 if f == "lp" else 10.0)
-        res, ticks = run(f, args.smoother, args.agvs, t_max, plane)
+        res, ticks = run(f, args.smoother, args.agvs, t_max, plane, drivable)
         rest = ticks[1:] or ticks
-        name = f if plane else f"{f} (no plane)"
+        name = "lp drivable" if drivable else (f if plane else f"{f} (no plane)")
         tot = np.array([r.total_s for r in rest]) * 1e3
         med = {k: 1e3 * statistics.median(getattr(r, k) for r in rest)
                for k in ("zones_s", "build_s", "solve_s", "smooth_s")}
@@ -64,11 +74,14 @@ def main(argv=None) -> None:
               f"{np.percentile(tot, 90):8.2f} {tot.max():8.1f} {med['zones_s']:6.2f} "
               f"{med['build_s']:6.2f} {med['solve_s']:7.2f} {med['smooth_s']:6.2f} "
               f"{res.failed_ticks:6d} {res.mission_time_s:9.1f} "
-              f"{len(res.monitor.collisions):10d}")
+              f"{len(res.monitor.collisions):10d} "
+              f"{sum(r.status == 'optimal' for r in ticks):7d}")
     print("columns zones/build/solve+v/smooth: medians in ms; solve+v is Step 1 plus the "
           "verifier's checks of schedule and plan (the plane distance check included)")
     print("'no plane': TMS(plane_check=False), the verifier's continuous-time footprint "
           "distance check left out (zone checks kept)")
+    print("'lp drivable': kinematic rows + spline + TMS(continuation=True); 'optimal': ticks "
+          "whose plan is within a_max and j_max")
     print("target: lp + paper median tick < 20 ms at 30 AGVs (issue 7; the paper: ~100 ms)")
 
 

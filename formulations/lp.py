@@ -33,25 +33,67 @@ def order_lp(
     *,
     kinematic: bool = False,
     a_max_mps2: float | None = None,
+    reference: np.ndarray | None = None,
+    fixed: np.ndarray | None = None,
+    reference_weight: float = 0.0,
 ) -> LinearProgram:
     """The stage-1 LP for a fixed order (shared with the polish step of ``qp``/``nlp``).
 
     With ``kinematic`` the rows of :func:`formulations.model.kinematic_constraints` are
     added (vehicles without their own ``a_max`` use ``a_max_mps2``).
+
+    ``reference`` (flat, NaN where there is none) is a plan the receding-horizon TMS keeps
+    feasible and preferred (the previous plan's continuation, see ``TMS(continuation=True)``):
+
+    * every kinematic row that lies wholly on reference segments and that the reference
+      violates is relaxed to the reference's value (the reference is already being driven);
+    * the segments of the boolean mask ``fixed`` are fixed at the reference (clipped to the
+      bounds, which the caller is expected to have widened to contain it);
+    * with ``reference_weight > 0`` the objective gets ``weight · Σ c_k |x_k − x̂_k|`` over
+      the reference segments, through auxiliary variables ``d ≥ ±(x − x̂)`` appended after
+      ``x``: the program then has more variables than segments (``x`` is the first
+      ``problem.n_segments``). A small weight only breaks the LP's ties (a wait can be
+      spread over the segments before a zone in many equally fast ways) towards the plan
+      being executed, so that the schedule does not jump from tick to tick.
     """
     a, b = order_constraints(problem, order_first)
+    n_order = b.size
     if kinematic:
         ak, bk = kinematic_constraints(problem, a_max_mps2)
         a, b = sp.vstack([a, ak]).tocsr(), np.concatenate((b, bk))
     lo, hi = bounds(problem)
-    return LinearProgram(
-        c=objective_vector(problem),
-        a=a,
-        row_lo=np.full(b.size, -np.inf),
-        row_hi=b,
-        lo=lo,
-        hi=hi,
-    )
+    c = objective_vector(problem)
+    if reference is None:
+        return LinearProgram(c=c, a=a, row_lo=np.full(b.size, -np.inf), row_hi=b, lo=lo, hi=hi)
+    n = problem.n_segments
+    xr = np.asarray(reference, dtype=float)
+    if xr.shape != (n,):
+        raise ValueError(f"reference must have shape ({n},), got {xr.shape}")
+    has = np.isfinite(xr)
+    xh = np.where(has, xr, 0.0)
+    if kinematic and b.size > n_order:
+        ak = a[n_order:]
+        on_ref = np.asarray(ak[:, ~has].getnnz(axis=1) == 0).ravel()
+        value = ak @ xh
+        relax = on_ref & (value > b[n_order:])
+        b = b.copy()
+        b[n_order:][relax] = value[relax]
+    if fixed is not None:
+        fix = np.asarray(fixed, dtype=bool) & has
+        x_fix = np.clip(xh, lo, hi)
+        lo, hi = np.where(fix, x_fix, lo), np.where(fix, x_fix, hi)
+    if reference_weight > 0 and has.any():
+        idx = np.flatnonzero(has)
+        m = idx.size
+        pick = sp.csr_matrix((np.ones(m), (np.arange(m), idx)), shape=(m, n))
+        eye = sp.identity(m, format="csr")
+        a = sp.vstack([sp.hstack([a, sp.csr_matrix((a.shape[0], m))]),
+                       sp.hstack([pick, -eye]),  # x − d ≤ x̂
+                       sp.hstack([-pick, -eye])]).tocsr()  # −x − d ≤ −x̂
+        b = np.concatenate((b, xh[idx], -xh[idx]))
+        c = np.concatenate((c, reference_weight * c[idx]))
+        lo, hi = np.concatenate((lo, np.zeros(m))), np.concatenate((hi, np.full(m, np.inf)))
+    return LinearProgram(c=c, a=a, row_lo=np.full(b.size, -np.inf), row_hi=b, lo=lo, hi=hi)
 
 
 def _variation_lp(problem: Problem, stage1: LinearProgram, bound: float) -> LinearProgram:

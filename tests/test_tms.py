@@ -6,19 +6,7 @@ import numpy as np
 import pytest
 
 from traffic_opt.errors import InfeasibleError, ProblemError
-from traffic_opt.geometry import build_warehouse, segment_route, shortest_route
 from traffic_opt.tms import TMS, Itinerary, VehicleState, fcfs_order, zone_table
-
-
-@pytest.fixture(scope="module")
-def wh():
-    w = build_warehouse(n_aisles=6, n_gates=4)
-    rm = w.roadmap
-
-    def seg(a, b):
-        return segment_route(rm, shortest_route(rm, a, b))
-
-    return rm, seg
 
 
 def _state(tms, vid, it, t):
@@ -104,7 +92,7 @@ def test_a_failed_tick_keeps_the_previous_plan(wh, monkeypatch):
     tms.tick(0.0, [VehicleState(v, it, 0.0) for v, it in its.items()])
     good = tms.active
 
-    def boom(problem, keys=()):
+    def boom(problem, keys=(), reference=None):
         raise InfeasibleError("planted")
 
     monkeypatch.setattr(tms, "_plan_once", boom)
@@ -136,7 +124,7 @@ def test_held_order_restores_the_previous_plans_order(wh):
     tms = TMS(rm)
     assert tms.tick(0.0, [VehicleState(v, it, 0.0) for v, it in its.items()]).ok
     states = [_state(tms, v, it, 1.0) for v, it in its.items()]
-    problem, keys, _ = tms._build(1.0, states, tms._zones_for(states))
+    problem, keys, _, _ = tms._build(1.0, states, tms._zones_for(states))
     assert problem.n_conflicts > 0
     veh = problem.conflict_vehicles
     base = fcfs_order(problem)

@@ -39,6 +39,14 @@ the previous plan's order on the zones it knew (FCFS on new ones), then the prec
 heuristic, then the exact MILP within half a period. With ``lp`` the tick then fails fast;
 other formulations get a last free run (``qp``/``nlp`` choose their own order).
 
+Drivable plans in the loop (``continuation=True``, with ``formulation_options={"kinematic":
+True}`` and the ``spline`` smoother): the previous plan's *continuation* (its remaining segment
+entry times) is kept feasible and preferred for every vehicle that is on its plan. Bounds are
+widened to contain it, the kinematic rows it violates are relaxed to it, the partial first
+segment keeps its time, and an L1 tie-break pulls the LP's many equally fast optima towards
+it. Without this, the rows on the partial first segment contradict the plan being driven
+(infeasible orders), and a re-timed short remainder needs a huge jerk.
+
 If the tick fails (``InfeasibleError``/``SolverError``), the TMS keeps the previous verified
 plan (:attr:`TMS.active` is unchanged) and records the failure in :attr:`TMS.records`; the
 caller keeps executing it (vehicles that the old plan does not know keep their old itinerary).
@@ -69,6 +77,9 @@ __all__ = ["TMS", "ActivePlan", "Itinerary", "TickRecord", "VehicleState", "fcfs
            "zone_table"]
 
 _EPS_M = 1e-9
+# With ``continuation``: a partial first segment the vehicle leaves within this time (at its
+# current speed) is merged into the next one (see ``TMS._build``).
+_MERGE_S = 1e-2
 
 
 # --------------------------------------------------------------------------------------------
@@ -304,12 +315,13 @@ def fcfs_order(problem: Problem) -> np.ndarray:
 _LP_DIRECT = {"backend", "kinematic", "a_max_mps2", "time_limit_s"}
 
 
-def _order_schedule(problem: Problem, order: np.ndarray, options: dict):
+def _order_schedule(problem: Problem, order: np.ndarray, options: dict, reference=None):
     """The ``lp`` formulation's schedule for a fixed order, or ``None`` if infeasible.
 
     The same model as ``formulations.get("lp")`` (``order_lp``), solved once, without the
     infeasibility diagnosis that the formulation runs (seconds on large problems). The
-    schedule is verified with the plan by :func:`traffic_opt.smooth`.
+    schedule is verified with the plan by :func:`traffic_opt.smooth`. ``reference`` is
+    ``(x̂, fixed, weight)`` for ``order_lp`` (see :class:`TMS`, ``continuation``).
     """
     import time as _time
 
@@ -320,15 +332,18 @@ def _order_schedule(problem: Problem, order: np.ndarray, options: dict):
 
     backend = options.get("backend") or "direct"
     t0 = _time.perf_counter()
+    ref = {} if reference is None else dict(zip(("reference", "fixed", "reference_weight"),
+                                                reference))
     prog = order_lp(problem, order, kinematic=bool(options.get("kinematic", False)),
-                    a_max_mps2=options.get("a_max_mps2"))
+                    a_max_mps2=options.get("a_max_mps2"), **ref)
     t1 = _time.perf_counter()
     res = backends.solve(prog, backend, time_limit_s=options.get("time_limit_s"))
     if res.status != Status.OPTIMAL or res.x is None:
         return None
-    x = np.clip(res.x, prog.lo, prog.hi)
+    n = problem.n_segments  # a reference appends auxiliary variables after x
+    x = np.clip(res.x[:n], prog.lo[:n], prog.hi[:n])
     return Schedule(problem, Status.OPTIMAL, speed_mps=1.0 / x, order_first=order,
-                    objective=float(prog.c @ x), formulation="lp", backend=backend,
+                    objective=float(prog.c[:n] @ x), formulation="lp", backend=backend,
                     build_time_s=(t1 - t0) + res.build_time_s, solve_time_s=res.solve_time_s,
                     n_variables=prog.n_variables, n_constraints=prog.n_constraints)
 
@@ -564,6 +579,22 @@ class TMS:
     coordinate
         ``False`` drops every conflict zone (and the plane check): each vehicle is planned
         alone. Only for tests and demonstrations of the safety monitor.
+    continuation, continuation_weight, commit_s
+        Keep the previous plan's *continuation* (its remaining segment entry times) feasible
+        and preferred, for every vehicle that is on its plan (position and speed as
+        planned; a delayed vehicle is planned afresh). Opt-in; meant for
+        ``formulation_options={"kinematic": True}`` with the ``spline`` smoother, whose
+        plans then stay within ``a_max``/``j_max`` tick after tick. Per such vehicle: the
+        speed bounds (dynamic cap included) are widened to contain the continuation's
+        speeds; the ``lp`` kinematic rows it violates are relaxed to it (it is being
+        driven, and was verified); the current, partial segment, and every segment the
+        continuation enters before ``t + commit_s``, keep the continuation's time (a short
+        remainder cannot absorb any change of its time within the jerk limit); and the
+        objective gets ``continuation_weight`` times the L1 distance to the continuation
+        (a tie-break: the LP's many equally fast ways to spread a wait otherwise make the
+        schedule jump from tick to tick). Only the ``lp`` formulation (direct path) uses
+        the reference; the continuation is then always feasible for the held crossing
+        order, up to the solvers' tolerances.
     """
 
     def __init__(self, roadmap, *, formulation="lp", smoother="paper",
@@ -572,7 +603,9 @@ class TMS:
                  resolution_m: float = 0.1, follow_tile_m: float | None = 4.0,
                  a_max_mps2: float | None = 1.0, j_max_mps3: float | None = 2.0,
                  a_plan_mps2: float = 0.5, order_rule: str = "fcfs", max_wait_s: float = 600.0,
-                 plane_check: bool = True, coordinate: bool = True):
+                 plane_check: bool = True, coordinate: bool = True,
+                 continuation: bool = False, continuation_weight: float = 1e-3,
+                 commit_s: float = 0.0):
         rm = getattr(roadmap, "roadmap", roadmap)
         if not isinstance(rm, Roadmap):
             raise ProblemError(f"expected a Roadmap, got {type(roadmap).__name__}", "roadmap")
@@ -596,6 +629,14 @@ class TMS:
             raise ProblemError(f"expected 'fcfs' or 'heuristic', got {order_rule!r}",
                                "order_rule")
         self.order_rule = order_rule
+        if not (math.isfinite(continuation_weight) and continuation_weight >= 0):
+            raise ProblemError(f"must be finite and >= 0, got {continuation_weight}",
+                               "continuation_weight")
+        if not (math.isfinite(commit_s) and commit_s >= 0):
+            raise ProblemError(f"must be finite and >= 0, got {commit_s}", "commit_s")
+        self.continuation = bool(continuation)
+        self.continuation_weight = float(continuation_weight)
+        self.commit_s = float(commit_s)
         self.active: ActivePlan | None = None
         self.records: list[TickRecord] = []
         self._zone_key: tuple = ()
@@ -633,12 +674,12 @@ class TMS:
         zones = self._zones_for(states)
         t1 = time.perf_counter()
         try:
-            problem, conflicts_key, s_now = self._build(t_s, states, zones)
+            problem, conflicts_key, s_now, reference = self._build(t_s, states, zones)
         except (ProblemError, InfeasibleError) as exc:
             return self._fail(t_s, states, t_start, t1 - t0, time.perf_counter() - t1, 0.0, exc)
         t2 = time.perf_counter()
         try:
-            result = self._plan(problem, conflicts_key)
+            result = self._plan(problem, conflicts_key, reference)
         except (InfeasibleError, SolverError, ProblemError) as exc:
             return self._fail(t_s, states, t_start, t1 - t0, t2 - t1,
                               time.perf_counter() - t2, exc, problem)
@@ -685,6 +726,12 @@ class TMS:
             if b[k0 + 1] - s < 1e-6 and k0 + 1 < it.n_segments:  # at a boundary: next one
                 k0 += 1
                 s = max(s, b[k0])
+            elif (self.continuation and k0 + 1 < it.n_segments
+                  and b[k0 + 1] - s < _MERGE_S * max(float(st.v_mps), 0.0)):
+                # A remainder the vehicle leaves within _MERGE_S: a first piece that short
+                # gets a huge jerk from rounding alone (1e-6 m at 1.5 m/s: ~1e5 m/s³), so
+                # it joins the next segment (s stays: no jump of the position).
+                k0 += 1
             k0s[i] = k0
             lengths = np.diff(np.concatenate(([s], b[k0 + 1:])))
             vmin = it.v_min_mps[k0:].copy()
@@ -721,7 +768,75 @@ class TMS:
         conflicts, key = self._map_zones(ids, states, zones, k0s, np.array(rem))
         geometry = Geometry(self.footprint_radius_m, paths) \
             if self.coordinate and self.plane_check else None
-        return Problem(tuple(vehicles), tuple(conflicts), 0.0, geometry), key, np.array(rem)
+        refs = self._continuation(t_s, states, vehicles, np.array(rem)) \
+            if self.continuation else None
+        if refs is not None:
+            vehicles = [v if r is None else dataclasses.replace(
+                v, v_min_mps=np.minimum(v.v_min_mps, 1.0 / r[0]),
+                v_max_mps=np.maximum(v.v_max_mps, 1.0 / r[0])) for v, r in zip(vehicles, refs)]
+        problem = Problem(tuple(vehicles), tuple(conflicts), 0.0, geometry)
+        reference = None
+        if refs is not None and any(r is not None for r in refs):
+            x_ref = np.concatenate([np.full(v.n_segments, np.nan) if r is None else r[0]
+                                    for v, r in zip(vehicles, refs)])
+            fixed = np.concatenate([np.zeros(v.n_segments, dtype=bool) if r is None else r[1]
+                                    for v, r in zip(vehicles, refs)])
+            reference = (x_ref, fixed)
+        return problem, key, np.array(rem), reference
+
+    def _continuation(self, t_s, states, vehicles, s_now):
+        """Per vehicle, ``(x̂, fixed)`` of the active plan's continuation, or ``None``.
+
+        ``x̂`` are the inverse speeds that keep the active plan's segment entry times on the
+        new segments (the partial first one from ``t_s``), ``fixed`` marks the segments the
+        plan enters before ``t_s + commit_s`` (the first one always). ``None`` for a vehicle
+        that the plan does not know (or under another itinerary), that is off its plan
+        (delayed: position or speed not the plan's), or whose continuation leaves the
+        bounds of a dwell segment (a dwell is never shortened).
+        """
+        act = self.active
+        if act is None:
+            return None
+        index = {v: j for j, v in enumerate(act.ids)}
+        out = []
+        for st, v in zip(states, vehicles):
+            j = index.get(st.id)
+            r = None
+            if j is not None and act.itineraries[j] is st.itinerary:
+                r = self._vehicle_continuation(act, j, t_s, st, v, s_now[len(out)])
+            out.append(r)
+        return out
+
+    def _vehicle_continuation(self, act, j, t_s, st, v, s):
+        tr = act.plan.trajectories[j]
+        if not tr.t_start - 1e-9 <= t_s <= tr.t_end:
+            return None
+        if abs(float(act.position_m(j, t_s)) - st.s_m) > 1e-6 or \
+                abs(float(tr(t_s, 1)) - st.v_mps) > 1e-6:
+            return None  # off its plan (delayed): plan it afresh
+        old = act.plan.schedule.problem.vehicles[j]
+        t_old = act.plan.schedule.vehicle_times(j)
+        b_old = act.s0_m[j] + old.segment_start_m
+        b_new = s + v.segment_start_m[1:]
+        m = np.searchsorted(b_old, b_new - 1e-7)
+        if np.any(m >= b_old.size) or np.any(np.abs(b_old[np.minimum(m, b_old.size - 1)]
+                                                    - b_new) > 1e-6):
+            return None
+        tau = np.concatenate(([t_s], t_old[m]))
+        dt = np.diff(tau)
+        if np.any(dt <= 0):
+            return None
+        x = dt / v.length_m
+        it = st.itinerary
+        k0 = it.n_segments - v.n_segments
+        dwell = it.segment_dwell[k0:] >= 0
+        speed = 1.0 / x
+        if np.any(dwell & ((speed > v.v_max_mps * (1 + 1e-9)) |
+                           (speed < v.v_min_mps * (1 - 1e-9)))):
+            return None
+        fixed = tau[:-1] < t_s + self.commit_s + 1e-12
+        fixed[0] = True
+        return _ro(x), _ro(fixed)
 
     def _map_zones(self, ids, states, zones, k0s, s_now):
         if zones.size == 0:
@@ -760,10 +875,11 @@ class TMS:
             keys.append((ids[ia], ids[ib], its[ia], its[ib], ga, gb))
         return conflicts, keys
 
-    def _plan(self, problem: Problem, keys: Sequence = ()) -> Plan:
-        """Plan ``problem``; ``keys`` name its zones across ticks (see :meth:`_held_order`)."""
+    def _plan(self, problem: Problem, keys: Sequence = (), reference=None) -> Plan:
+        """Plan ``problem``; ``keys`` name its zones across ticks (see :meth:`_held_order`),
+        ``reference`` is ``(x̂, fixed)`` of the continuation (see :meth:`_continuation`)."""
         try:
-            return self._plan_once(problem, keys)
+            return self._plan_once(problem, keys, reference)
         except SolverError:
             if not any(v.a0_mps2 for v in problem.vehicles):
                 raise
@@ -771,21 +887,31 @@ class TMS:
             # braking hard at low speed): retry from a = 0 (the speed stays continuous).
             calm = Problem(tuple(dataclasses.replace(v, a0_mps2=0.0) for v in problem.vehicles),
                            problem.conflicts, problem.clearance_time_s, problem.geometry)
-            out = self._plan_once(calm, keys)
+            out = self._plan_once(calm, keys, reference)
             return out.with_(extra={**out.extra, "a0_reset": True})
 
-    def _plan_once(self, problem: Problem, keys: Sequence = ()) -> Plan:
+    def _plan_once(self, problem: Problem, keys: Sequence = (), reference=None) -> Plan:
         from .api import plan, smooth
 
         kw = {"formulation_options": self.formulation_options,
               "smoother_options": self.smoother_options}
+        direct = self.formulation == "lp" and set(self.formulation_options) <= _LP_DIRECT
+        ref = None if reference is None else (*reference, self.continuation_weight)
+        if not problem.n_conflicts and direct and ref is not None:
+            # The reference only reaches the direct LP: use it without conflicts too.
+            schedule = _order_schedule(problem, np.empty(0, dtype=int),
+                                       self.formulation_options, ref)
+            if schedule is not None:
+                try:
+                    return smooth(schedule, self.smoother, **self.smoother_options)
+                except SolverError:
+                    pass
         if problem.n_conflicts:
             # Candidate orders, checked by a cheap LP first: an infeasible order would cost
             # the formulation's infeasibility diagnosis (seconds on large problems).
-            direct = self.formulation == "lp" and set(self.formulation_options) <= _LP_DIRECT
             for order in self._candidate_orders(problem, keys):
                 if direct:  # one LP solve serves as feasibility test and as Step 1
-                    schedule = _order_schedule(problem, order, self.formulation_options)
+                    schedule = _order_schedule(problem, order, self.formulation_options, ref)
                     if schedule is None:
                         continue
                     try:
