@@ -291,6 +291,12 @@ def kinematic_constraints(
     Vehicles without ``a_max_mps2`` use ``a_max_default_mps2``; if that is ``None`` too they
     get no rows. The rows come vehicle by vehicle, in the order of this list; the
     construction is vectorised over all segments of all vehicles.
+
+    A row that no speeds within the bounds can satisfy is left out: the bounds then force
+    the change themselves. That happens at a stop in mid-path, e.g. a TMS dwell (5 cm at
+    ≤ 0.01 m/s between segments with v_min = 0.02 m/s), where the ratio rows would make the
+    LP infeasible whatever the crossing order. The approach to such a stop is then shaped
+    by the speed bounds alone (the TMS caps them towards every dwell).
     """
     a_max = _vehicle_array(problem, "a_max_mps2", a_max_default_mps2)
     j_max = _vehicle_array(problem, "j_max_mps3")
@@ -323,7 +329,11 @@ def kinematic_constraints(
                            np.concatenate((np.full(k.size, 2.0), -r1, -r1)), np.zeros(k.size),
                            (veh[k], np.full(k.size, 2), local[k])))
     parts += _end_rows(problem, MIN_JERK_ACCEL_SHARE * a_max, MIN_JERK_JERK_SHARE * j_max)
-    return _assemble(problem, parts)
+    a, b = _assemble(problem, parts)
+    lo, hi = bounds(problem)
+    least = a.maximum(0) @ lo + a.minimum(0) @ hi  # min of each row over the bounds
+    keep = least <= b + 1e-12 * np.maximum(1.0, np.abs(b))
+    return (a, b) if keep.all() else (a[keep], b[keep])
 
 
 def necessary_kinematic_constraints(

@@ -231,3 +231,41 @@ def test_fleet_rows_are_the_vehicles_rows_stacked(rows):
     # the vehicle without limits gets rows only from the default
     a, _ = model.kinematic_constraints(Problem(fleet[:1]))
     assert a.shape[0] == 0
+
+
+def test_rows_the_bounds_contradict_are_left_out_at_a_stop():
+    """A dwell-like stop in mid-path: 5 cm at ≤ 0.01 m/s between 1 m segments with v_min =
+    0.02 m/s. Hand-derived: with ℓ = 0.05 m the ratio is ρ = 1/sqrt(1 − 2·0.69·0.05/1.5²)
+    ≈ 1.016, so "x_stop ≤ ρ x_neighbour" needs 100 ≤ 1.016·50 on both sides, and the notch
+    row at the stop needs 2·100 ≤ r₁·(50 + 50) with r₁ ≈ 1.006: three rows no speeds within
+    the bounds satisfy. Without leaving them out the LP is infeasible for any order."""
+    import scipy.sparse as sp
+
+    import formulations.model as model
+    from formulations.backends import LinearProgram
+
+    veh = Vehicle("a", [1.0, 1.0, 0.05, 1.0, 1.0], [0.02, 0.02, 1e-4, 0.02, 0.02],
+                  [1.5, 1.5, 0.01, 1.5, 1.5], a_max_mps2=1.0)
+    p = Problem((veh,))
+    a, b = model.kinematic_constraints(p)
+    free = p.vehicles[0].length_m / p.vehicles[0].v_max_mps
+    # what the rows would be without the rule: the same problem with the stop at 0.03 m/s
+    # (no contradiction) has exactly three rows more, at the same places
+    loose = Problem((Vehicle("a", veh.length_m, [0.02, 0.02, 1e-4, 0.02, 0.02],
+                             [1.5, 1.5, 0.03, 1.5, 1.5], a_max_mps2=1.0),))
+    a_all, _ = model.kinematic_constraints(loose)
+    assert a_all.shape[0] - a.shape[0] == 3
+    lo, hi = model.bounds(p)
+    assert np.all(a.maximum(0) @ lo + a.minimum(0) @ hi <= b + 1e-12)
+    s = to.solve(p, "lp", kinematic=True)
+    assert s.status == "optimal"
+    np.testing.assert_allclose(1.0 / s.speed_mps[2], 100.0)
+    assert s.mean_travel_time_s >= free.sum()
+    # the full rows (kept and contradicting) do make the LP infeasible
+    ratio = model.speed_ratio(1.0, 1.5, 0.05)
+    bad = sp.csr_matrix(([1.0, -ratio], ([0, 0], [2, 1])), shape=(1, 5))
+    lp = LinearProgram(model.objective_vector(p), sp.vstack([a, bad]).tocsr(),
+                       np.full(a.shape[0] + 1, -np.inf), np.r_[b, 0.0], lo, hi)
+    from formulations import backends
+
+    assert backends.solve(lp, "direct").status == "infeasible"
