@@ -13,6 +13,12 @@ With ``lp`` in the list a ``lp drivable`` run follows: the kinematic rows, the `
 smoother and ``TMS(continuation=True)`` (the previous plan kept feasible and preferred), the
 closed loop whose plans stay within a_max and j_max; its ``optimal`` column counts the ticks
 whose plan the verifier found within the limits (the others are ``limits_exceeded``).
+
+``--mission N`` runs a pallet mission instead (the Fig. 5 setting: ``N`` AGVs, 10 pallets,
+seed 0, no disturbances), once with the default TMS and once with the drivable one, and
+prints the mission time, tick times and how many ticks were within the limits. Itineraries
+there have several legs joined by dwells, and every new assignment starts a new itinerary
+that has no continuation yet.
 """
 
 from __future__ import annotations
@@ -46,6 +52,27 @@ def run(formulation: str, smoother: str, n_agvs: int, t_max_s: float, plane_chec
     return res, ticks
 
 
+def mission(n_agvs: int, pallets: int = 10, seed: int = 0) -> None:
+    """Default and drivable TMS on one pallet mission (no disturbances)."""
+    from traffic_opt.sim import make_tasks, mission_layout
+
+    layout = mission_layout(n_agvs, n_aisles=10, n_loading_gates=4)
+    tasks = make_tasks(layout, pallets, seed=seed)
+    print(f"pallet mission: {n_agvs} AGVs, {pallets} pallets, seed {seed}, no disturbances")
+    print(f"{'TMS':12} {'ticks':>5} {'within limits':>13} {'failed':>6} {'median ms':>9} "
+          f"{'max ms':>8} {'mission s':>9} {'collisions':>10}")
+    for name, kw in (("default", {}),
+                     ("drivable", {"formulation_options": {"kinematic": True},
+                                   "smoother": "spline", "continuation": True})):
+        res = Simulation(layout, tasks, n_agvs, tms=TMS(layout.roadmap, **kw),
+                         config=SimConfig(t_max_s=3600.0, record_every_s=None)).run()
+        ticks = [r for r in res.ticks if r.n_vehicles]
+        tot = np.array([r.total_s for r in ticks]) * 1e3
+        print(f"{name:12} {len(ticks):5d} {sum(r.status == 'optimal' for r in ticks):13d} "
+              f"{res.failed_ticks:6d} {np.median(tot):9.2f} {tot.max():8.1f} "
+              f"{res.mission_time_s:9.1f} {len(res.monitor.collisions):10d}")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--agvs", type=int, default=30)
@@ -53,8 +80,13 @@ def main(argv=None) -> None:
     ap.add_argument("--smoother", default="paper")
     ap.add_argument("--t-max", type=float, default=None,
                     help="simulated seconds per run (default: lp to the end, others 10 s)")
+    ap.add_argument("--mission", type=int, default=None, metavar="N",
+                    help="a pallet mission with N AGVs instead of the jam (default and drivable)")
     args = ap.parse_args(argv)
     print(machine())
+    if args.mission is not None:
+        mission(args.mission)
+        return
     print(f"closed loop on warehouse_jam({args.agvs}), smoother {args.smoother!r}, period 1 s")
     print(f"{'formulation':17} {'ticks':>5} {'first ms':>9} {'median ms':>9} {'p90 ms':>8} "
           f"{'max ms':>8} {'zones':>6} {'build':>6} {'solve+v':>7} {'smooth':>6} {'failed':>6} "
