@@ -16,7 +16,9 @@ whose plan the verifier found within the limits (the others are ``limits_exceede
 
 ``--mission N`` runs a pallet mission instead (the Fig. 5 setting: ``N`` AGVs, 10 pallets,
 seed 0, no disturbances), once with the default TMS and once with the drivable one, and
-prints the mission time, tick times and how many ticks were within the limits. Itineraries
+prints the mission time, tick times and how many ticks were within the limits, and the peak
+|a| the vehicles actually drove (sampled every 0.1 s) with the share of samples over
+a_max = 1 m/s². Itineraries
 there have several legs joined by dwells, and every new assignment starts a new itinerary
 that has no continuation yet.
 """
@@ -60,17 +62,21 @@ def mission(n_agvs: int, pallets: int = 10, seed: int = 0) -> None:
     tasks = make_tasks(layout, pallets, seed=seed)
     print(f"pallet mission: {n_agvs} AGVs, {pallets} pallets, seed {seed}, no disturbances")
     print(f"{'TMS':12} {'ticks':>5} {'within limits':>13} {'failed':>6} {'median ms':>9} "
-          f"{'max ms':>8} {'mission s':>9} {'collisions':>10}")
+          f"{'max ms':>8} {'mission s':>9} {'collisions':>10} {'peak |a|':>8} {'>a_max':>7}")
     for name, kw in (("default", {}),
                      ("drivable", {"formulation_options": {"kinematic": True},
                                    "smoother": "spline", "continuation": True})):
-        res = Simulation(layout, tasks, n_agvs, tms=TMS(layout.roadmap, **kw),
-                         config=SimConfig(t_max_s=3600.0, record_every_s=None)).run()
+        tms = TMS(layout.roadmap, **kw)
+        res = Simulation(layout, tasks, n_agvs, tms=tms,
+                         config=SimConfig(t_max_s=3600.0, record_every_s=0.1)).run()
         ticks = [r for r in res.ticks if r.n_vehicles]
         tot = np.array([r.total_s for r in ticks]) * 1e3
+        acc = np.abs(np.array([row[-1] for row in res.positions]))
+        over = 100 * np.mean(acc > tms.a_max_mps2 * (1 + 1e-6))
         print(f"{name:12} {len(ticks):5d} {sum(r.status == 'optimal' for r in ticks):13d} "
               f"{res.failed_ticks:6d} {np.median(tot):9.2f} {tot.max():8.1f} "
-              f"{res.mission_time_s:9.1f} {len(res.monitor.collisions):10d}")
+              f"{res.mission_time_s:9.1f} {len(res.monitor.collisions):10d} "
+              f"{acc.max():8.2f} {over:6.1f}%")
 
 
 def main(argv=None) -> None:
