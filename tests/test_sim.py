@@ -156,6 +156,28 @@ def test_cli_simulate_writes_the_outputs(tmp_path):
     assert (out / "fig5.png").stat().st_size > 1000
 
 
+def test_cli_simulate_drivable_keeps_the_driven_acceleration_within_a_max(tmp_path):
+    """``--drivable``: the accelerations the vehicles actually drove (the position log, every
+    0.5 s) stay within the TMS's a_max = 1 m/s²; the default TMS drives beyond it."""
+    import pandas as pd
+
+    from traffic_opt.cli import main
+
+    peaks = {}
+    for flag in ([], ["--drivable"]):
+        out = tmp_path / ("drivable" if flag else "default")
+        code = main(["simulate", "--agvs", "2", "--pallets", "2", "--aisles", "3",
+                     "--loading-gates", "1", "--seed", "1", "--disturbances", "0",
+                     "--out", str(out), *flag])
+        assert code == 0
+        m = pd.read_csv(out / "missions.csv")
+        assert (m.collisions == 0).all() and (m.tasks_done == 2).all()
+        peaks[bool(flag)] = pd.read_csv(out / "positions.csv").a.abs().max()
+    assert peaks[True] <= 1.0 * (1 + 1e-6) < peaks[False]
+    assert main(["simulate", "--agvs", "1", "--formulation", "qp", "--drivable",
+                 "--out", str(tmp_path / "x")]) == 2
+
+
 def test_animation_writes_a_gif(crossing, tmp_path):
     from traffic_opt.sim.animation import animate
 

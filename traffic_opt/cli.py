@@ -59,6 +59,10 @@ def _parser() -> argparse.ArgumentParser:
     sm.add_argument("--formulation", default="lp")
     sm.add_argument("--smoother", default="paper")
     sm.add_argument("--period", type=float, default=1.0, help="TMS period in s (default 1)")
+    sm.add_argument("--drivable", action="store_true",
+                    help="plans within a_max/j_max: lp with kinematic rows, the spline smoother "
+                         "and TMS(continuation=True) (slower ticks, longer missions; a "
+                         "disturbance can still make a vehicle brake harder)")
     sm.add_argument("--disturbances", type=float, default=0.5,
                     help="disturbance events per vehicle and minute (default 0.5; 0: none)")
     sm.add_argument("--t-max", type=float, default=3600.0, help="time limit per mission, s")
@@ -204,6 +208,12 @@ def _cmd_simulate(args) -> int:
                            "agvs") from None
     if not sizes or sizes[0] < 1:
         raise ProblemError("fleet sizes must be >= 1", "agvs")
+    drivable = {}
+    if args.drivable:
+        if args.formulation != "lp":
+            raise ProblemError(f"needs --formulation lp, got {args.formulation!r}", "drivable")
+        drivable = {"formulation_options": {"kinematic": True}, "continuation": True}
+        args.smoother = "spline"
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     layout = mission_layout(sizes[-1], n_aisles=args.aisles,
@@ -219,7 +229,7 @@ def _cmd_simulate(args) -> int:
                                        rate_per_min=args.disturbances) \
                 if args.disturbances > 0 else None
             tms = TMS(layout.roadmap, formulation=args.formulation, smoother=args.smoother,
-                      period_s=args.period)
+                      period_s=args.period, **drivable)
             result = Simulation(layout, tasks, n, tms=tms, disturbances=dist,
                                 config=SimConfig(t_max_s=args.t_max), progress=True).run()
             rows.append(result.summary())
