@@ -10,7 +10,8 @@ first tick, which computes the zones, is reported separately). Target (issue 7):
 under 20 ms with ``lp`` + ``paper``.
 
 With ``lp`` in the list a ``lp drivable`` run follows: the kinematic rows, the ``spline``
-smoother and ``TMS(continuation=True)`` (the previous plan kept feasible and preferred), the
+smoother and ``TMS(continuation=True)`` (``TMS.drivable``: the previous plan kept feasible and
+preferred), the
 closed loop whose plans stay within a_max and j_max; its ``optimal`` column counts the ticks
 whose plan the verifier found within the limits (the others are ``limits_exceeded``).
 
@@ -41,12 +42,12 @@ def run(formulation: str, smoother: str, n_agvs: int, t_max_s: float, plane_chec
         drivable=False):
     sc = warehouse_jam(n_agvs)
     its = {vid: Itinerary((p,)) for vid, p in zip(sc.ids, sc.paths)}
-    options = {"time_limit_s": 5.0} if formulation != "lp" else None
-    extra = {}
     if drivable:
-        options, smoother, extra = {"kinematic": True}, "spline", {"continuation": True}
-    tms = TMS(sc.roadmap, formulation=formulation, smoother=smoother, plane_check=plane_check,
-              formulation_options=options, **extra)
+        tms = TMS.drivable(sc.roadmap, plane_check=plane_check)
+    else:
+        tms = TMS(sc.roadmap, formulation=formulation, smoother=smoother,
+                  plane_check=plane_check,
+                  formulation_options={"time_limit_s": 5.0} if formulation != "lp" else None)
     res = Simulation.from_itineraries(sc.roadmap, its, tms=tms,
                                       config=SimConfig(t_max_s=t_max_s, record_every_s=None)
                                       ).run()
@@ -63,10 +64,8 @@ def mission(n_agvs: int, pallets: int = 10, seed: int = 0) -> None:
     print(f"pallet mission: {n_agvs} AGVs, {pallets} pallets, seed {seed}, no disturbances")
     print(f"{'TMS':12} {'ticks':>5} {'within limits':>13} {'failed':>6} {'median ms':>9} "
           f"{'max ms':>8} {'mission s':>9} {'collisions':>10} {'peak |a|':>8} {'>a_max':>7}")
-    for name, kw in (("default", {}),
-                     ("drivable", {"formulation_options": {"kinematic": True},
-                                   "smoother": "spline", "continuation": True})):
-        tms = TMS(layout.roadmap, **kw)
+    for name, tms in (("default", TMS(layout.roadmap)),
+                      ("drivable", TMS.drivable(layout.roadmap))):
         res = Simulation(layout, tasks, n_agvs, tms=tms,
                          config=SimConfig(t_max_s=3600.0, record_every_s=0.1)).run()
         ticks = [r for r in res.ticks if r.n_vehicles]

@@ -86,14 +86,20 @@ def order_lp(
         idx = np.flatnonzero(has)
         m = idx.size
         pick = sp.csr_matrix((np.ones(m), (np.arange(m), idx)), shape=(m, n))
-        eye = sp.identity(m, format="csr")
-        a = sp.vstack([sp.hstack([a, sp.csr_matrix((a.shape[0], m))]),
-                       sp.hstack([pick, -eye]),  # x − d ≤ x̂
-                       sp.hstack([-pick, -eye])]).tocsr()  # −x − d ≤ −x̂
-        b = np.concatenate((b, xh[idx], -xh[idx]))
+        a, b = _abs_rows(a, b, pick, xh[idx])  # d ≥ |x − x̂|
         c = np.concatenate((c, reference_weight * c[idx]))
         lo, hi = np.concatenate((lo, np.zeros(m))), np.concatenate((hi, np.full(m, np.inf)))
     return LinearProgram(c=c, a=a, row_lo=np.full(b.size, -np.inf), row_hi=b, lo=lo, hi=hi)
+
+
+def _abs_rows(a: sp.csr_matrix, b: np.ndarray, m_mat: sp.csr_matrix, target: np.ndarray):
+    """``A x ≤ b`` extended by new variables d (one per row of ``m_mat``, appended after the
+    columns of ``a``) with ``d ≥ |M x − t|``: rows ``M x − d ≤ t`` and ``−M x − d ≤ −t``."""
+    m = m_mat.shape[0]
+    eye = sp.identity(m, format="csr")
+    a = sp.vstack([sp.hstack([a, sp.csr_matrix((a.shape[0], m))]),
+                   sp.hstack([m_mat, -eye]), sp.hstack([-m_mat, -eye])]).tocsr()
+    return a, np.concatenate((b, target, -target))
 
 
 def _variation_lp(problem: Problem, stage1: LinearProgram, bound: float) -> LinearProgram:
@@ -106,20 +112,13 @@ def _variation_lp(problem: Problem, stage1: LinearProgram, bound: float) -> Line
          (np.concatenate((np.arange(m), np.arange(m))), np.concatenate((same, same + 1)))),
         shape=(m, n),
     )
-    eye = sp.identity(m, format="csr")
-    a = sp.vstack(
-        [
-            sp.hstack([stage1.a, sp.csr_matrix((stage1.n_constraints, m))]),
-            sp.hstack([sp.csr_matrix(stage1.c), sp.csr_matrix((1, m))]),
-            sp.hstack([diff, -eye]),  # x_k − x_{k+1} − d ≤ 0
-            sp.hstack([-diff, -eye]),  # x_{k+1} − x_k − d ≤ 0
-        ]
-    ).tocsr()
+    budget = sp.vstack([stage1.a, sp.csr_matrix(stage1.c)]).tocsr()  # …, c x ≤ bound
+    a, b = _abs_rows(budget, np.concatenate((stage1.row_hi, [bound])), diff, np.zeros(m))
     return LinearProgram(
         c=np.concatenate((np.zeros(n), np.ones(m))),
         a=a,
         row_lo=np.full(a.shape[0], -np.inf),
-        row_hi=np.concatenate((stage1.row_hi, [bound], np.zeros(2 * m))),
+        row_hi=b,
         lo=np.concatenate((stage1.lo, np.zeros(m))),
         hi=np.concatenate((stage1.hi, np.full(m, np.inf))),
     )

@@ -208,12 +208,8 @@ def _cmd_simulate(args) -> int:
                            "agvs") from None
     if not sizes or sizes[0] < 1:
         raise ProblemError("fleet sizes must be >= 1", "agvs")
-    drivable = {}
-    if args.drivable:
-        if args.formulation != "lp":
-            raise ProblemError(f"needs --formulation lp, got {args.formulation!r}", "drivable")
-        drivable = {"formulation_options": {"kinematic": True}, "continuation": True}
-        args.smoother = "spline"
+    if args.drivable and args.formulation != "lp":
+        raise ProblemError(f"needs --formulation lp, got {args.formulation!r}", "drivable")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     layout = mission_layout(sizes[-1], n_aisles=args.aisles,
@@ -228,8 +224,9 @@ def _cmd_simulate(args) -> int:
             dist = random_disturbances(ids, args.t_max, seed=args.seed,
                                        rate_per_min=args.disturbances) \
                 if args.disturbances > 0 else None
-            tms = TMS(layout.roadmap, formulation=args.formulation, smoother=args.smoother,
-                      period_s=args.period, **drivable)
+            tms = TMS.drivable(layout.roadmap, period_s=args.period) if args.drivable else \
+                TMS(layout.roadmap, formulation=args.formulation, smoother=args.smoother,
+                    period_s=args.period)
             result = Simulation(layout, tasks, n, tms=tms, disturbances=dist,
                                 config=SimConfig(t_max_s=args.t_max), progress=True).run()
             rows.append(result.summary())

@@ -315,13 +315,14 @@ def fcfs_order(problem: Problem) -> np.ndarray:
 _LP_DIRECT = {"backend", "kinematic", "a_max_mps2", "time_limit_s"}
 
 
-def _order_schedule(problem: Problem, order: np.ndarray, options: dict, reference=None):
+def _order_schedule(problem: Problem, order: np.ndarray, options: dict, **reference):
     """The ``lp`` formulation's schedule for a fixed order, or ``None`` if infeasible.
 
     The same model as ``formulations.get("lp")`` (``order_lp``), solved once, without the
     infeasibility diagnosis that the formulation runs (seconds on large problems). The
-    schedule is verified with the plan by :func:`traffic_opt.smooth`. ``reference`` is
-    ``(x̂, fixed, weight)`` for ``order_lp`` (see :class:`TMS`, ``continuation``).
+    schedule is verified with the plan by :func:`traffic_opt.smooth`. ``reference`` are
+    ``order_lp``'s ``reference``, ``fixed`` and ``reference_weight`` (see :class:`TMS`,
+    ``continuation``).
     """
     import time as _time
 
@@ -332,10 +333,8 @@ def _order_schedule(problem: Problem, order: np.ndarray, options: dict, referenc
 
     backend = options.get("backend") or "direct"
     t0 = _time.perf_counter()
-    ref = {} if reference is None else dict(zip(("reference", "fixed", "reference_weight"),
-                                                reference))
     prog = order_lp(problem, order, kinematic=bool(options.get("kinematic", False)),
-                    a_max_mps2=options.get("a_max_mps2"), **ref)
+                    a_max_mps2=options.get("a_max_mps2"), **reference)
     t1 = _time.perf_counter()
     res = backends.solve(prog, backend, time_limit_s=options.get("time_limit_s"))
     if res.status != Status.OPTIMAL or res.x is None:
@@ -645,6 +644,15 @@ class TMS:
 
     # ---- public ----------------------------------------------------------------------------
 
+    @classmethod
+    def drivable(cls, roadmap, **options) -> TMS:
+        """The TMS whose plans stay within ``a_max``/``j_max`` tick after tick: ``lp`` with
+        the kinematic rows, the ``spline`` smoother and ``continuation=True``. Other
+        parameters as for :class:`TMS` (not ``formulation``, ``smoother``,
+        ``formulation_options``, ``continuation``)."""
+        return cls(roadmap, formulation="lp", smoother="spline",
+                   formulation_options={"kinematic": True}, continuation=True, **options)
+
     def due(self, t_s: float) -> bool:
         """True when a period has passed since the last tick."""
         return t_s >= self._last_tick_s + self.period_s - 1e-9
@@ -896,34 +904,32 @@ class TMS:
         kw = {"formulation_options": self.formulation_options,
               "smoother_options": self.smoother_options}
         direct = self.formulation == "lp" and set(self.formulation_options) <= _LP_DIRECT
-        ref = None if reference is None else (*reference, self.continuation_weight)
-        if not problem.n_conflicts and direct and ref is not None:
-            # The reference only reaches the direct LP: use it without conflicts too.
-            schedule = _order_schedule(problem, np.empty(0, dtype=int),
-                                       self.formulation_options, ref)
-            if schedule is not None:
+        ref = {} if reference is None else {"reference": reference[0], "fixed": reference[1],
+                                            "reference_weight": self.continuation_weight}
+        # Candidate orders, checked by a cheap LP first: an infeasible order would cost the
+        # formulation's infeasibility diagnosis (seconds on large problems). Without conflicts
+        # there is only the empty order, tried here when the direct LP has a reference (it
+        # reaches no other path).
+        if problem.n_conflicts:
+            orders = self._candidate_orders(problem, keys)
+        else:
+            orders = [np.empty(0, dtype=int)] if direct and ref else []
+        for order in orders:
+            if direct:  # one LP solve serves as feasibility test and as Step 1
+                schedule = _order_schedule(problem, order, self.formulation_options, **ref)
+                if schedule is None:
+                    continue
                 try:
                     return smooth(schedule, self.smoother, **self.smoother_options)
                 except SolverError:
-                    pass
+                    continue
+            if _order_feasible(problem, order):
+                try:
+                    return plan(problem, self.formulation, self.smoother, order=order,
+                                fallback=False, **kw)
+                except (InfeasibleError, SolverError):
+                    continue
         if problem.n_conflicts:
-            # Candidate orders, checked by a cheap LP first: an infeasible order would cost
-            # the formulation's infeasibility diagnosis (seconds on large problems).
-            for order in self._candidate_orders(problem, keys):
-                if direct:  # one LP solve serves as feasibility test and as Step 1
-                    schedule = _order_schedule(problem, order, self.formulation_options, ref)
-                    if schedule is None:
-                        continue
-                    try:
-                        return smooth(schedule, self.smoother, **self.smoother_options)
-                    except SolverError:
-                        continue
-                if _order_feasible(problem, order):
-                    try:
-                        return plan(problem, self.formulation, self.smoother, order=order,
-                                    fallback=False, **kw)
-                    except (InfeasibleError, SolverError):
-                        continue
             # Neither rule gives a feasible order (e.g. a precedence cycle after a new
             # assignment): let the exact MILP look for one within part of the period.
             from .api import solve
