@@ -14,9 +14,10 @@ crossing order whose trajectories keep within a_max (:func:`drivable_lower_bound
 one-stage LP with the necessary start/stop rows. It shows how much of the ΔT of the drivable
 variants physics demands, and whether the issue's "within 2 %" target is reachable at all.
 
-Formulations compared: the one-stage LP, the lexicographic LP (stage 2 minimises the total
-variation of the inverse speeds within (1 + ε)·T*), the LP with the kinematic rows (with and
-without stage 2), and ``nlp`` (speed-jump penalty, IPOPT, fixed heuristic order).
+Formulations compared: the one-stage LP (``lp 1-stage``, ``kinematic=False``: the paper's
+LP), the same with the lexicographic stage 2 (minimise the total variation of the inverse
+speeds within (1 + ε)·T*), the default ``lp`` (with the kinematic rows) without and with
+stage 2, and ``nlp`` (speed-jump penalty, IPOPT, fixed heuristic order).
 
 The kinematic rows include the one-segment dip ("notch") rows of
 :func:`formulations.model.notch_ratio`. Output is flushed line by line. The default run (the
@@ -27,8 +28,8 @@ A scenario whose crossing order the heuristic cannot make feasible is listed as 
 skipped (it says nothing about drivability). ``--quick`` runs one random scenario and two
 repeats.
 
-``--sweep`` checks how robust the drivable variant is instead: ``lp`` with the kinematic rows
-and the ``spline`` smoother (one run each, untimed) on the jam and on random warehouses with
+``--sweep`` checks how robust the drivable default is instead: ``lp`` (with its kinematic
+rows) and the ``spline`` smoother (one run each, untimed) on the jam and on random warehouses with
 10, 20 and 30 AGVs (``--seeds`` seeds each), one line per scenario (ΔT against the one-stage
 LP, share of vehicles over a_max, peaks, plan status; ``limits_exceeded`` with no vehicle
 over a_max means a jerk excess), then the number of scenarios with any vehicle over a_max.
@@ -51,11 +52,14 @@ from ._timing import machine
 A_RTOL = 1e-6
 print = functools.partial(print, flush=True)  # progress of a long run
 
+# "lp 1-stage" is the paper's LP (the reference of every ΔT); "lp" is the default, with the
+# kinematic rows.
+ONE_STAGE = {"kinematic": False}
 FORMULATIONS = {
+    "lp 1-stage": ("lp", ONE_STAGE),
+    "lp 1st+lex": ("lp", {**ONE_STAGE, "lexicographic": True}),
     "lp": ("lp", {}),
     "lp lex": ("lp", {"lexicographic": True}),
-    "lp kin": ("lp", {"kinematic": True}),
-    "lp kin+lex": ("lp", {"kinematic": True, "lexicographic": True}),
     "nlp w=1": ("nlp", {"weight": 1.0}),
 }
 SMOOTHERS = ("paper", "spline")
@@ -68,7 +72,7 @@ def scenarios(n_agvs: int, n_random: int, max_seed: int = 20):
     out, skipped = [], []
     try:
         p = make_scenario("jam", n_agvs=n_agvs).to_problem()
-        to.solve(p, "lp", fallback=True)
+        to.solve(p, "lp", fallback=True, **ONE_STAGE)
         out.append((f"jam-{n_agvs}", p))
     except InfeasibleError as exc:
         skipped.append((f"jam-{n_agvs}", str(exc).split(".")[0]))
@@ -77,7 +81,7 @@ def scenarios(n_agvs: int, n_random: int, max_seed: int = 20):
         name = f"random-{n_agvs} s{seed}"
         try:
             p = make_scenario("random", n_agvs=n_agvs, seed=seed).to_problem()
-            to.solve(p, "lp")
+            to.solve(p, "lp", **ONE_STAGE)
             out.append((name, p))
         except (InfeasibleError, to.ProblemError) as exc:
             skipped.append((name, str(exc).split(".")[0]))
@@ -143,7 +147,8 @@ def run_one(problem, form, fopts, smoother, repeats):
 
 
 def sweep(sizes=(10, 20, 30), seeds: int = 12) -> None:
-    """Robustness of ``lp`` (kinematic rows) + ``spline`` over many scenarios (untimed)."""
+    """Robustness of the default ``lp`` (kinematic rows) + ``spline`` over many scenarios
+    (untimed)."""
     from traffic_opt.geometry import make_scenario
 
     cases = [("jam", n, None) for n in sizes] + [("random", n, s) for n in sizes
@@ -155,8 +160,8 @@ def sweep(sizes=(10, 20, 30), seeds: int = 12) -> None:
         try:
             p = make_scenario(kind, n_agvs=n, **({} if seed is None else {"seed": seed}))
             p = p.to_problem()
-            t_ref = to.solve(p, "lp").mean_travel_time_s
-            pl = to.smooth(to.solve(p, "lp", kinematic=True), "spline")
+            t_ref = to.solve(p, "lp", **ONE_STAGE).mean_travel_time_s
+            pl = to.smooth(to.solve(p, "lp"), "spline")
         except (InfeasibleError, to.ProblemError) as exc:
             print(f"{name:<16} skipped: {str(exc).split('.')[0]}"[:120])
             continue
@@ -215,7 +220,7 @@ def main(argv=None) -> None:
                 except Exception as exc:  # report, do not hide
                     print(f"{name:<16} {label:<11} {smoother:<7} failed: {exc}"[:150])
                     continue
-                if t_ref is None and label == "lp":
+                if t_ref is None and label == "lp 1-stage":
                     t_ref = f["T"]
                 dt = 100 * (f["T"] / t_ref - 1) if t_ref else float("nan")
                 f["dT"] = dt

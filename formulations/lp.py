@@ -5,6 +5,11 @@ Variables x = 1/v per segment; minimise the mean travel time (1/N) Σ ℓ_k x_k 
 clearance time) before the second enters". The order comes from the precedence-graph
 heuristic unless one is imposed.
 
+For every vehicle that carries an acceleration limit the default adds the linear kinematic
+rows of :func:`formulations.model.kinematic_constraints` (``kinematic=True``), so that the
+schedule can be smoothed within the limit; without limits, or with ``kinematic=False``, the
+program is exactly the paper's.
+
 With ``lexicographic=True`` a second LP follows: keep the mean travel time within
 (1 + epsilon)·T* of the first stage's optimum T* and minimise the total variation
 Σ |x_k − x_{k+1}| of the inverse speeds along every path (auxiliary variables d_k ≥ ±(x_k −
@@ -137,11 +142,18 @@ class LP(Formulation):
     epsilon
         Relative slack on the mean travel time allowed in stage 2.
     kinematic
-        Add linear drivability rows: consecutive speeds within a ratio derived from a_max,
-        and acceleration from the start state / braking to rest at the path ends (see
-        :func:`formulations.model.kinematic_constraints`).
+        Add linear drivability rows for every vehicle with an acceleration limit
+        (``Vehicle.a_max_mps2``, ``a_max`` in problem.json, 1.0 m/s² by default in the
+        geometric scenarios): consecutive speeds within a ratio derived from a_max, no deep
+        one-segment dips, acceleration from the start state and braking to rest at the path
+        ends (see :func:`formulations.model.kinematic_constraints`). On by default (issue 6:
+        the one-stage LP's plans need 10–70 m/s² where a forklift has 1). A problem whose
+        vehicles carry no limit gets no rows, i.e. exactly the paper's LP; ``False`` gives
+        the paper's LP on every problem (3.6–10 % shorter mean travel time on the warehouse
+        scenarios, about 4× faster, and not drivable).
     a_max_mps2
-        Acceleration limit for vehicles that carry none (only with ``kinematic``).
+        Acceleration limit for vehicles that carry none (only with ``kinematic``): with it,
+        every vehicle gets rows.
     time_limit_s, verbose
         See :class:`~formulations.base.Formulation`.
     """
@@ -154,7 +166,7 @@ class LP(Formulation):
         backend: str | None = None,
         lexicographic: bool = False,
         epsilon: float = 0.01,
-        kinematic: bool = False,
+        kinematic: bool = True,
         a_max_mps2: float | None = None,
         time_limit_s: float | None = None,
         verbose: bool = False,

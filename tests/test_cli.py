@@ -17,7 +17,7 @@ def problem_file(tmp_path):
     return path
 
 
-@pytest.mark.parametrize("smoother", ["paper", "none"])
+@pytest.mark.parametrize("smoother", ["spline", "paper", "none"])
 def test_solve_then_verify(problem_file, tmp_path, smoother, capsys):
     out = tmp_path / "plan.json"
     assert main(["solve", str(problem_file), "--smoother", smoother, "-o", str(out)]) == 0
@@ -75,6 +75,23 @@ def test_demo_runs_and_verifies(capsys):
     assert main(["demo", "--agvs", "4"]) == 0
     text = capsys.readouterr().out
     assert "verified: valid" in text and "agv4" in text
+    # the default pipeline is drivable, the paper's is not
+    assert "plan status: optimal" in text
+    assert "paper's pipeline (one-stage lp, paper smoother): status limits_exceeded" in text
+
+
+def test_solve_one_stage_is_the_papers_lp(tmp_path, capsys):
+    p = crossing_lanes(4, n_segments=12, release_spread_s=3.0, seed=5, a_max_mps2=1.0)
+    path, out = tmp_path / "problem.json", tmp_path / "plan.json"
+    p.to_json(path)
+    for flags, options in (([], {}), (["--one-stage"], {"kinematic": False})):
+        assert main(["solve", str(path), *flags, "-o", str(out)]) == 0
+        doc = json.loads(out.read_text())
+        assert doc["objective"] == pytest.approx(to.solve(p, "lp", **options).objective)
+    assert doc["objective"] < to.solve(p, "lp").objective  # the rows cost time here
+    assert main(["solve", str(path), "--one-stage", "--formulation", "milp",
+                 "-o", str(out)]) == 2
+    assert "one-stage" in capsys.readouterr().err
 
 
 def test_scenario_command_writes_a_problem(tmp_path):

@@ -39,14 +39,14 @@ def test_one_stage_lp_jump_breaks_a_max_lexicographic_does_not():
     from traffic_opt.precedence import constructive_speeds, heuristic_order
 
     p = graded_crossing()
-    lp = to.solve(p, "lp")
+    lp = to.solve(p, "lp", kinematic=False)
     # The one-stage LP is degenerate: which optimal vertex a solver returns is arbitrary.
     # The constructive schedule (the whole wait in the segment before the zone) is one of
     # its optima, so the one-stage objective cannot tell the jump from a drivable wait.
     order = heuristic_order(p)
     one = to.Schedule(p, "optimal", speed_mps=constructive_speeds(p, order), order_first=order)
     assert one.mean_travel_time_s == pytest.approx(lp.mean_travel_time_s, rel=1e-6)
-    lex = to.solve(p, "lp", lexicographic=True)
+    lex = to.solve(p, "lp", lexicographic=True, kinematic=False)
     assert jump_accel(one) > A_MAX
     assert jump_accel(lex) < 0.8 * A_MAX
     plan_one = to.smooth(one, "spline")
@@ -70,8 +70,8 @@ def test_kinematic_lp_with_spline_meets_a_max_on_the_graded_crossing():
 @pytest.mark.parametrize("eps", [0.0, 0.02, 0.1])
 def test_lexicographic_budget_on_the_graded_crossing(eps):
     p = graded_crossing()
-    t_star = to.solve(p, "lp").mean_travel_time_s
-    lex = to.solve(p, "lp", lexicographic=True, epsilon=eps)
+    t_star = to.solve(p, "lp", kinematic=False).mean_travel_time_s
+    lex = to.solve(p, "lp", lexicographic=True, epsilon=eps, kinematic=False)
     assert lex.mean_travel_time_s <= (1 + eps) * t_star + 1e-7
     assert lex.extra["stage1_objective_s"] == pytest.approx(t_star, rel=1e-9)
 
@@ -98,7 +98,7 @@ def test_verifier_flags_a_planted_over_limit_plan(a_max, flagged):
 def test_verifier_flags_the_raw_one_stage_lp_plan():
     """The paper smoother keeps the one-stage LP's 1.5 → slow jump: flagged, not hidden."""
     p = graded_crossing(a_max=A_MAX, j_max=2.0)
-    pl = to.plan(p, "lp", "paper")
+    pl = to.plan(p, "lp", "paper", formulation_options={"kinematic": False})
     assert pl.report.ok  # safe
     assert pl.status == "limits_exceeded"
     bad = [v for v in pl.report.limit_violations if v.kind == "limit_a"]
@@ -192,7 +192,7 @@ def test_drivable_lower_bound_is_below_every_drivable_plan():
 
     p = graded_crossing(j_max=2.0)
     lb = drivable_lower_bound(p)
-    one = to.solve(p, "lp")
+    one = to.solve(p, "lp", kinematic=False)
     plan = to.smooth(to.solve(p, "lp", kinematic=True), "spline")
     assert plan.report.limits_ok
     assert one.mean_travel_time_s <= lb + 1e-9
@@ -269,3 +269,40 @@ def test_rows_the_bounds_contradict_are_left_out_at_a_stop():
     from formulations import backends
 
     assert backends.solve(lp, "direct").status == "infeasible"
+
+
+def test_default_lp_has_the_rows_exactly_when_vehicles_carry_a_max():
+    """The default ``lp`` is the paper's LP on a problem without limits (as many rows as
+    zones, the same optimum as ``kinematic=False``) and the kinematic LP when the vehicles
+    carry ``a_max``."""
+    from traffic_opt.synthetic import crossing_lanes
+
+    bare = crossing_lanes(6, seed=0)
+    d, one = to.solve(bare, "lp"), to.solve(bare, "lp", kinematic=False)
+    assert d.n_constraints == one.n_constraints == bare.n_conflicts
+    assert d.objective == pytest.approx(one.objective, rel=1e-9)
+    limited = crossing_lanes(6, seed=0, a_max_mps2=A_MAX, j_max_mps3=2.0)
+    d, kin = to.solve(limited, "lp"), to.solve(limited, "lp", kinematic=True)
+    assert d.n_constraints == kin.n_constraints > limited.n_conflicts
+    assert d.objective == pytest.approx(kin.objective, rel=1e-9)
+    # the rows cost time: at least the hand-derived start from rest (see below)
+    assert d.objective > to.solve(limited, "lp", kinematic=False).objective
+
+
+def test_default_plan_is_within_the_limits_and_the_papers_pipeline_is_not():
+    """``to.plan(problem)`` with no options (lp with its rows, spline) stays within a_max and
+    j_max on a warehouse scenario, by the exact peaks of its trajectories; the paper's
+    pipeline (one-stage LP, paper smoother) on the same problem does not: it starts from rest
+    to v_max within the first ~1 m segment, which needs v²/(2ℓ) ≥ 1.5²/2 > 1 m/s² at least."""
+    from traffic_opt.geometry import make_scenario
+
+    p = make_scenario("random", n_agvs=6, seed=2).to_problem()
+    assert {v.a_max_mps2 for v in p.vehicles} == {A_MAX}
+    pl = to.plan(p)
+    assert pl.smoother == "spline" and pl.status == pl.schedule.status.value
+    for veh, tr in zip(p.vehicles, pl.trajectories):
+        assert tr.peak_abs(2) <= veh.a_max_mps2 * (1 + 1e-6)
+        assert tr.peak_abs(3) <= veh.j_max_mps3 * (1 + 1e-6)
+    paper = to.plan(p, "lp", "paper", formulation_options={"kinematic": False})
+    assert paper.report.ok and paper.status == "limits_exceeded"
+    assert max(tr.peak_abs(2) for tr in paper.trajectories) > 1.5**2 / 2

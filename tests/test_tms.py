@@ -185,3 +185,18 @@ def test_fcfs_order_matches_a_zone_by_zone_reference(kind, n_agvs, seed):
     p = make_scenario(kind, n_agvs=n_agvs, seed=seed).to_problem()
     assert p.n_conflicts > 50  # follow tiles: many zones per encounter
     np.testing.assert_array_equal(fcfs_order(p), _fcfs_reference(p))
+
+
+def test_lp_runs_without_its_kinematic_rows_unless_asked(wh):
+    """The TMS's default is the paper's pair: by name, ``lp`` gets ``kinematic=False`` (the
+    rows need the continuation, see ``TMS.drivable``), and asking for them works."""
+    rm, seg = wh
+    its = {"A": Itinerary((seg("g0", "a4.2"),)), "B": Itinerary((seg("g1", "a1.3"),))}
+    states = [VehicleState(v, it, 0.0) for v, it in its.items()]
+    sizes = []
+    for tms in (TMS(rm), TMS(rm, formulation_options={"kinematic": True}), TMS.drivable(rm)):
+        assert tms.tick(0.0, states).ok
+        s = tms.active.plan.schedule
+        assert all(v.a_max_mps2 == 1.0 for v in s.problem.vehicles)
+        sizes.append(s.n_constraints - s.problem.n_conflicts)
+    assert sizes[0] == 0 and sizes[1] > 0 and sizes[2] > 0

@@ -171,7 +171,7 @@ def _fallback(problem: Problem, failed: Schedule, reason: str) -> Schedule:
     )
 
 
-def smooth(schedule: Schedule, smoother="paper", **options) -> Plan:
+def smooth(schedule: Schedule, smoother="spline", **options) -> Plan:
     """Step 2: replace the piecewise-constant speeds by smooth trajectories and verify.
 
     Parameters
@@ -179,8 +179,10 @@ def smooth(schedule: Schedule, smoother="paper", **options) -> Plan:
     schedule
         A schedule with speeds (``schedule.ok``).
     smoother
-        ``"paper"`` (§IV-B chaining of FixFix/three-phase pieces), ``"spline"`` (jointly
-        optimal boundary states, a QP), ``"none"`` (piecewise-linear s(t)), or an instance.
+        ``"spline"`` (default: boundary states chosen jointly by a QP for the least ∫ j²,
+        within the vehicles' ``a_max``/``j_max`` where these segment times allow it),
+        ``"paper"`` (the paper's §IV-B chaining of FixFix/three-phase pieces, which knows no
+        limits), ``"none"`` (piecewise-linear s(t)), or an instance.
     **options
         Parameters of the smoother.
 
@@ -224,13 +226,17 @@ def smooth(schedule: Schedule, smoother="paper", **options) -> Plan:
 def plan(
     problem: Problem,
     formulation="lp",
-    smoother="paper",
+    smoother="spline",
     *,
     formulation_options: dict | None = None,
     smoother_options: dict | None = None,
     **solve_kwargs,
 ) -> Plan:
     """Both steps: ``solve`` then ``smooth``, verified.
+
+    The defaults, ``lp`` (with its kinematic rows for vehicles that carry ``a_max``) and
+    ``spline``, give plans within the vehicles' limits (issue 6). The paper's own pipeline
+    is ``plan(problem, "lp", "paper", formulation_options={"kinematic": False})``.
 
     ``formulation_options`` and ``smoother_options`` go to the two constructors;
     ``solve_kwargs`` (``warm_start``, ``order``, ``fallback``) to :func:`solve`.

@@ -27,16 +27,19 @@ def _parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="plan a small crossing problem and print a summary")
     d.add_argument("--agvs", type=int, default=6, help="number of vehicles (default 6)")
     d.add_argument("--formulation", default="lp")
-    d.add_argument("--smoother", default="paper")
+    d.add_argument("--smoother", default="spline")
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("-o", "--output", help="also write the plan JSON here")
 
     s = sub.add_parser("solve", help="plan a problem.json and write a plan.json")
     s.add_argument("problem", help="traffic_opt.problem/1 JSON file")
     s.add_argument("--formulation", default="lp", help="lp, qp, nlp, milp (default lp)")
-    s.add_argument("--smoother", default="paper", help="paper, spline, none (default paper)")
+    s.add_argument("--smoother", default="spline", help="spline, paper, none (default spline)")
     s.add_argument("--backend", help="solver backend of the formulation")
     s.add_argument("--time-limit", type=float, help="solver time limit in seconds")
+    s.add_argument("--one-stage", action="store_true",
+                   help="lp without its kinematic rows: the paper's LP (faster and shorter, "
+                        "but not drivable within a_max)")
     s.add_argument("-o", "--output", required=True, help="where to write the plan JSON")
 
     v = sub.add_parser("verify", help="check a plan.json against its problem.json")
@@ -101,6 +104,10 @@ def _cmd_solve(args) -> int:
         options["backend"] = args.backend
     if args.time_limit is not None:
         options["time_limit_s"] = args.time_limit
+    if args.one_stage:
+        if args.formulation != "lp":
+            raise ProblemError(f"needs --formulation lp, got {args.formulation!r}", "one-stage")
+        options["kinematic"] = False
     result = plan(problem, args.formulation, args.smoother, formulation_options=options)
     result.to_json(args.output, indent=1)
     print(f"{result.schedule.summary()}; smoothing ({result.smoother}) "
@@ -175,16 +182,19 @@ def _cmd_demo(args) -> int:
     print(f"plan status: {result.status}")
     over = sorted({v.vehicle for v in result.report.limit_violations})
     if over:
-        print(f"  {len(over)} of {problem.n_vehicles} vehicles exceed their a_max/j_max: a "
-              "minimum-time schedule is bang-bang (rest to v_max in one segment)")
-        drivable = plan(problem, "lp", "spline", formulation_options={"kinematic": True})
-        m = drivable.metrics()
-        print(f"drivable variant (lp with kinematic rows, spline smoother): status "
-              f"{drivable.status}, mean travel time {drivable.schedule.mean_travel_time_s:.3f} s "
-              f"(+{100 * (drivable.schedule.mean_travel_time_s / s.mean_travel_time_s - 1):.1f} "
-              f"%), peak |a| {m.peak_abs_a_mps2.max():.3f} m/s², peak |j| "
-              f"{m.peak_abs_j_mps3.max():.3f} m/s³, {1e3 * drivable.smooth_time_s:.0f} ms "
-              "smoothing")
+        print(f"  {len(over)} of {problem.n_vehicles} vehicles exceed their a_max/j_max "
+              f"({', '.join(over)})")
+    # The paper's own pipeline for comparison: minimum time only, hence bang-bang (rest to
+    # v_max in one segment, a wait concentrated on one segment).
+    paper = plan(problem, "lp", "paper", formulation_options={"kinematic": False})
+    m = paper.metrics()
+    n_over = len({v.vehicle for v in paper.report.limit_violations})
+    dt = 100 * (s.mean_travel_time_s / paper.schedule.mean_travel_time_s - 1)
+    print(f"the paper's pipeline (one-stage lp, paper smoother): status {paper.status}, "
+          f"mean travel time {paper.schedule.mean_travel_time_s:.3f} s (this plan: "
+          f"{dt:+.1f} %), peak |a| {m.peak_abs_a_mps2.max():.3f} m/s², peak |j| "
+          f"{m.peak_abs_j_mps3.max():.3f} m/s³, {n_over} of {problem.n_vehicles} vehicles "
+          "over their limits")
     if args.output:
         result.to_json(args.output, indent=1)
         print(f"wrote {args.output}")

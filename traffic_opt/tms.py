@@ -333,7 +333,7 @@ def _order_schedule(problem: Problem, order: np.ndarray, options: dict, **refere
 
     backend = options.get("backend") or "direct"
     t0 = _time.perf_counter()
-    prog = order_lp(problem, order, kinematic=bool(options.get("kinematic", False)),
+    prog = order_lp(problem, order, kinematic=bool(options.get("kinematic", True)),
                     a_max_mps2=options.get("a_max_mps2"), **reference)
     t1 = _time.perf_counter()
     res = backends.solve(prog, backend, time_limit_s=options.get("time_limit_s"))
@@ -552,6 +552,9 @@ class TMS:
         The map the itineraries run on (a Warehouse is accepted).
     formulation, smoother
         Step-1 formulation and Step-2 smoother (names or instances), with their options.
+        The default is the paper's pair, ``lp`` + ``paper``; by name, ``lp`` runs here
+        without its kinematic rows unless ``formulation_options`` sets ``kinematic`` (the
+        rows need ``continuation``: see :meth:`drivable`).
     period_s
         The re-planning period (the paper: 1 s). The TMS does not keep time itself; the
         caller calls :meth:`tick` every ``period_s`` (see :meth:`due`).
@@ -901,9 +904,9 @@ class TMS:
     def _plan_once(self, problem: Problem, keys: Sequence = (), reference=None) -> Plan:
         from .api import plan, smooth
 
-        kw = {"formulation_options": self.formulation_options,
-              "smoother_options": self.smoother_options}
-        direct = self.formulation == "lp" and set(self.formulation_options) <= _LP_DIRECT
+        fopts = self._formulation_options()
+        kw = {"formulation_options": fopts, "smoother_options": self.smoother_options}
+        direct = self.formulation == "lp" and set(fopts) <= _LP_DIRECT
         ref = {} if reference is None else {"reference": reference[0], "fixed": reference[1],
                                             "reference_weight": self.continuation_weight}
         # Candidate orders, checked by a cheap LP first: an infeasible order would cost the
@@ -916,7 +919,7 @@ class TMS:
             orders = [np.empty(0, dtype=int)] if direct and ref else []
         for order in orders:
             if direct:  # one LP solve serves as feasibility test and as Step 1
-                schedule = _order_schedule(problem, order, self.formulation_options, **ref)
+                schedule = _order_schedule(problem, order, fopts, **ref)
                 if schedule is None:
                     continue
                 try:
@@ -955,6 +958,15 @@ class TMS:
                     f"order, and the MILP was asked for one: {why}",
                     vehicles=problem.vehicle_ids)
         return plan(problem, self.formulation, self.smoother, **kw)
+
+    def _formulation_options(self) -> dict:
+        """The formulation's options, with the TMS's default for ``lp``: no kinematic rows
+        unless asked for (without the continuation they fail in the loop: on the 30-AGV jam
+        almost every tick ended ``limits_exceeded``, with a 248 ms median; see
+        :meth:`drivable`)."""
+        if self.formulation == "lp" and "kinematic" not in self.formulation_options:
+            return {**self.formulation_options, "kinematic": False}
+        return self.formulation_options
 
     def _candidate_orders(self, problem: Problem, keys: Sequence):
         """Crossing orders to try, best guess first; each built only when the one before
