@@ -65,27 +65,34 @@ FORMULATIONS = {
 SMOOTHERS = ("paper", "spline")
 
 
-def scenarios(n_agvs: int, n_random: int, max_seed: int = 20):
-    """``(name, problem)`` pairs: the jam, then the first ``n_random`` feasible random seeds."""
+def scenario(kind: str, n_agvs: int, seed: int | None = None):
+    """``(name, problem, t_ref)``: one warehouse scenario and the mean travel time of its
+    one-stage LP (the reference of ΔT), or ``(name, None, why)`` when the heuristic's
+    crossing order is infeasible (such a scenario says nothing about drivability)."""
     from traffic_opt.geometry import make_scenario
 
-    out, skipped = [], []
+    name = f"{kind}-{n_agvs}" + ("" if seed is None else f" s{seed}")
     try:
-        p = make_scenario("jam", n_agvs=n_agvs).to_problem()
-        to.solve(p, "lp", fallback=True, **ONE_STAGE)
-        out.append((f"jam-{n_agvs}", p))
-    except InfeasibleError as exc:
-        skipped.append((f"jam-{n_agvs}", str(exc).split(".")[0]))
-    seed = 0
-    while sum(name.startswith("random") for name, _ in out) < n_random and seed < max_seed:
-        name = f"random-{n_agvs} s{seed}"
-        try:
-            p = make_scenario("random", n_agvs=n_agvs, seed=seed).to_problem()
-            to.solve(p, "lp", **ONE_STAGE)
+        p = make_scenario(kind, n_agvs=n_agvs, **({} if seed is None else {"seed": seed}))
+        p = p.to_problem()
+        t_ref = to.solve(p, "lp", **ONE_STAGE).mean_travel_time_s
+    except (InfeasibleError, to.ProblemError) as exc:
+        return name, None, str(exc).split(".")[0]
+    return name, p, t_ref
+
+
+def scenarios(n_agvs: int, n_random: int, max_seed: int = 20):
+    """``(name, problem)`` pairs: the jam, then the first ``n_random`` feasible random seeds;
+    and ``(name, why)`` of the skipped ones."""
+    out, skipped = [], []
+    for kind, seed in [("jam", None)] + [("random", s) for s in range(max_seed)]:
+        if kind == "random" and sum(n.startswith("random") for n, _ in out) >= n_random:
+            break
+        name, p, why = scenario(kind, n_agvs, seed)
+        if p is None:
+            skipped.append((name, why))
+        else:
             out.append((name, p))
-        except (InfeasibleError, to.ProblemError) as exc:
-            skipped.append((name, str(exc).split(".")[0]))
-        seed += 1
     return out, skipped
 
 
@@ -149,21 +156,20 @@ def run_one(problem, form, fopts, smoother, repeats):
 def sweep(sizes=(10, 20, 30), seeds: int = 12) -> None:
     """Robustness of the default ``lp`` (kinematic rows) + ``spline`` over many scenarios
     (untimed)."""
-    from traffic_opt.geometry import make_scenario
-
     cases = [("jam", n, None) for n in sizes] + [("random", n, s) for n in sizes
                                                  for s in range(seeds)]
     print(f"{'scenario':<16} {'ΔT %':>6} {'>a_max':>7} {'peak|a|':>8} {'peak|j|':>8}  status")
     n_run, n_over, n_jerk, dts = 0, 0, 0, []
     for kind, n, seed in cases:
-        name = f"{kind}-{n}" + ("" if seed is None else f" s{seed}")
-        try:
-            p = make_scenario(kind, n_agvs=n, **({} if seed is None else {"seed": seed}))
-            p = p.to_problem()
-            t_ref = to.solve(p, "lp", **ONE_STAGE).mean_travel_time_s
-            pl = to.smooth(to.solve(p, "lp"), "spline")
-        except (InfeasibleError, to.ProblemError) as exc:
-            print(f"{name:<16} skipped: {str(exc).split('.')[0]}"[:120])
+        name, p, t_ref = scenario(kind, n, seed)
+        why = t_ref if p is None else None
+        if p is not None:
+            try:
+                pl = to.smooth(to.solve(p, "lp"), "spline")
+            except (InfeasibleError, to.ProblemError) as exc:
+                why = str(exc).split(".")[0]
+        if why is not None:
+            print(f"{name:<16} skipped: {why}"[:120])
             continue
         f = figures(pl)
         dt = 100 * (f["T"] / t_ref - 1)

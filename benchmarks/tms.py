@@ -15,6 +15,11 @@ preferred), the
 closed loop whose plans stay within a_max and j_max; its ``optimal`` column counts the ticks
 whose plan the verifier found within the limits (the others are ``limits_exceeded``).
 
+``--disturbances RATE`` adds seeded stops and slow-downs to the jam (``random_disturbances``,
+seed 0). A disturbance brakes harder than a_max itself (a stop ramps the plan clock from 1 to
+0 over 1 s: up to 2.25 m/s² at 1.5 m/s), so ticks that plan from such a state cannot all be
+within the limits.
+
 ``--mission N`` runs a pallet mission instead (the Fig. 5 setting: ``N`` AGVs, 10 pallets,
 seed 0, no disturbances), once with the default TMS and once with the drivable one, and
 prints the mission time, tick times and how many ticks were within the limits, and the peak
@@ -32,14 +37,14 @@ import statistics
 import numpy as np
 
 from traffic_opt.geometry import warehouse_jam
-from traffic_opt.sim import SimConfig, Simulation
+from traffic_opt.sim import SimConfig, Simulation, random_disturbances
 from traffic_opt.tms import TMS, Itinerary
 
 from ._timing import machine
 
 
 def run(formulation: str, smoother: str, n_agvs: int, t_max_s: float, plane_check=True,
-        drivable=False):
+        drivable=False, disturbances: float = 0.0):
     sc = warehouse_jam(n_agvs)
     its = {vid: Itinerary((p,)) for vid, p in zip(sc.ids, sc.paths)}
     if drivable:
@@ -48,7 +53,9 @@ def run(formulation: str, smoother: str, n_agvs: int, t_max_s: float, plane_chec
         tms = TMS(sc.roadmap, formulation=formulation, smoother=smoother,
                   plane_check=plane_check,
                   formulation_options={"time_limit_s": 5.0} if formulation != "lp" else None)
-    res = Simulation.from_itineraries(sc.roadmap, its, tms=tms,
+    dist = random_disturbances(sc.ids, t_max_s, seed=0, rate_per_min=disturbances) \
+        if disturbances > 0 else None
+    res = Simulation.from_itineraries(sc.roadmap, its, tms=tms, disturbances=dist,
                                       config=SimConfig(t_max_s=t_max_s, record_every_s=None)
                                       ).run()
     ticks = [r for r in res.ticks if r.n_vehicles]
@@ -85,6 +92,9 @@ def main(argv=None) -> None:
     ap.add_argument("--smoother", default="paper")
     ap.add_argument("--t-max", type=float, default=None,
                     help="simulated seconds per run (default: lp to the end, others 10 s)")
+    ap.add_argument("--disturbances", type=float, default=0.0, metavar="RATE",
+                    help="jam only: seeded stops/slow-downs per vehicle and minute "
+                         "(random_disturbances, seed 0; default 0: none)")
     ap.add_argument("--mission", type=int, default=None, metavar="N",
                     help="a pallet mission with N AGVs instead of the jam (default and drivable)")
     args = ap.parse_args(argv)
@@ -92,7 +102,8 @@ def main(argv=None) -> None:
     if args.mission is not None:
         mission(args.mission)
         return
-    print(f"closed loop on warehouse_jam({args.agvs}), smoother {args.smoother!r}, period 1 s")
+    print(f"closed loop on warehouse_jam({args.agvs}), smoother {args.smoother!r}, period 1 s, "
+          f"disturbances {args.disturbances:g} per vehicle and minute")
     print(f"{'formulation':17} {'ticks':>5} {'first ms':>9} {'median ms':>9} {'p90 ms':>8} "
           f"{'max ms':>8} {'zones':>6} {'build':>6} {'solve+v':>7} {'smooth':>6} {'failed':>6} "
           f"{'mission s':>9} {'collisions':>10} {'optimal':>7}")
@@ -101,7 +112,8 @@ def main(argv=None) -> None:
         runs[1:1] = [("lp", False, False), ("lp", True, True)]
     for f, plane, drivable in runs:
         t_max = args.t_max if args.t_max is not None else (3600.0 if f == "lp" else 10.0)
-        res, ticks = run(f, args.smoother, args.agvs, t_max, plane, drivable)
+        res, ticks = run(f, args.smoother, args.agvs, t_max, plane, drivable,
+                         args.disturbances)
         rest = ticks[1:] or ticks
         name = "lp drivable" if drivable else (f if plane else f"{f} (no plane)")
         tot = np.array([r.total_s for r in rest]) * 1e3

@@ -170,15 +170,16 @@ def notch_ratio(a_max_mps2: float, v_max_mps: np.ndarray, length_m: np.ndarray) 
 
 
 def _min_travel_time(
-    distance_m: np.ndarray, v0_mps, a_mps2, j_mps3=None
+    distance_m: np.ndarray, v0_mps, a_mps2, j_mps3=None, a0_mps2=0.0
 ) -> np.ndarray:
     """Shortest time to cover ``distance_m`` from speed v0 with acceleration at most a.
 
-    With a jerk limit ``j`` and a start from rest (v0 = 0, a0 = 0) the acceleration can only
-    grow as ``j t`` up to ``a``: s(t) = j t³/6 for t ≤ a/j, then a t²/2 − a² t/(2j) + a³/(6j²);
-    the time is the inverse of that (v_max is enforced separately by the bounds on x).
-    ``v0_mps``, ``a_mps2`` and ``j_mps3`` broadcast against ``distance_m``; a NaN (or
-    ``None``) jerk limit, or v0 > 0, means the acceleration limit alone.
+    With a jerk limit ``j`` the acceleration can only grow from a0 as ``a0 + j t`` up to
+    ``a``: s(t) = v0 t + a0 t²/2 + j t³/6 for t ≤ t₁ = (a − a0)/j, then constant ``a``; the
+    time is the inverse of that (v_max is enforced separately by the bounds on x). A negative
+    a0 is taken as 0 (braking vehicles are slower still: the time stays a lower bound).
+    Arguments broadcast against ``distance_m``; a NaN (or ``None``) jerk limit means the
+    acceleration limit alone.
     """
     d = np.asarray(distance_m, dtype=float)
     v0 = np.asarray(v0_mps, dtype=float)
@@ -187,14 +188,37 @@ def _min_travel_time(
     if j_mps3 is None:
         return t_acc
     j = np.asarray(j_mps3, dtype=float)
-    use = np.isfinite(j) & (v0 == 0.0)
+    use = np.isfinite(j)
     if not np.any(use):
         return t_acc
     j = np.where(use, j, 1.0)  # placeholder where unused, keeps the arithmetic finite
-    s1 = a**3 / (6.0 * j**2)  # distance covered while the acceleration ramps up (t = a/j)
-    c = s1 - d
-    t_late = (a**2 / (2.0 * j) + np.sqrt(np.maximum(a**4 / (4.0 * j**2) - 2.0 * a * c, 0.0))) / a
-    t_jerk = np.where(d <= s1, np.cbrt(6.0 * d / j), t_late)
+    d, v0, a, j, a0 = np.broadcast_arrays(d, v0, a, j, np.clip(a0_mps2, 0.0, a))
+    t1 = (a - a0) / j  # the ramp of the acceleration up to a
+    s1 = v0 * t1 + a0 * t1**2 / 2.0 + j * t1**3 / 6.0
+    v1 = v0 + a0 * t1 + j * t1**2 / 2.0
+    rest = (v0 == 0.0) & (a0 == 0.0)
+    t_late = np.where(
+        rest,  # from rest, in its closed form (as before the ramp from a0, v0 > 0 was added)
+        (a**2 / (2.0 * j) + np.sqrt(np.maximum(a**4 / (4.0 * j**2) - 2.0 * a * (s1 - d), 0.0)))
+        / a,
+        t1 + (np.sqrt(v1**2 + 2.0 * a * np.maximum(d - s1, 0.0)) - v1) / a,
+    )
+    # Within the ramp: the root of j t³/6 + a0 t²/2 + v0 t − d, exact from rest; elsewhere
+    # by Newton from the upper bound (6 d / j)^(1/3): the cubic is increasing and convex for
+    # t ≥ 0, so Newton descends monotonically onto the root.
+    t_ramp = np.cbrt(6.0 * d / j)
+    k = np.flatnonzero(~rest & (d <= s1))
+    if k.size:
+        t, jk, ak, vk, dk = t_ramp.flat[k], j.flat[k], a0.flat[k], v0.flat[k], d.flat[k]
+        for _ in range(50):
+            step = (jk * t**3 / 6.0 + ak * t**2 / 2.0 + vk * t - dk) / np.maximum(
+                jk * t**2 / 2.0 + ak * t + vk, 1e-300)
+            t = t - step
+            if np.all(np.abs(step) <= 1e-13 * np.maximum(t, 1e-3)):
+                break
+        t_ramp = t_ramp.copy()
+        t_ramp.flat[k] = t
+    t_jerk = np.where(d <= s1, t_ramp, t_late)
     return np.where(use, np.maximum(t_acc, t_jerk), t_acc)
 
 
@@ -262,7 +286,7 @@ def _end_rows(problem: Problem, a_mps2: np.ndarray, j_mps3: np.ndarray) -> list[
     a0 = _vehicle_array(problem, "a0_mps2")[veh]
     v0 = _vehicle_array(problem, "v0_mps")[veh]
     # Start: Σ_{j≤k} ℓ_j x_j ≥ t_min(S_{k+1}); only rows that bind beyond v_max.
-    t_start = _min_travel_time(end_m, v0, a, np.where(a0 == 0.0, j, np.nan))
+    t_start = _min_travel_time(end_m, v0, a, j, np.nan_to_num(a0))
     k = np.flatnonzero(has & (t_start > free_start + 1e-12))
     start = _range_rows(problem, off[veh[k]], local[k] + 1, -t_start[k],
                         (veh[k], np.full(k.size, 3), local[k]))
@@ -283,8 +307,11 @@ def kinematic_constraints(
       x_k − ρ x_{k+1} ≤ 0 and x_{k+1} − ρ x_k ≤ 0.
     * No one-segment dip deeper than the ratio r₁ of :func:`notch_ratio` below the mean of
       its neighbours: 2 x_k − r₁ (x_{k−1} + x_{k+1}) ≤ 0.
-    * Accelerating from (v0) at the path start: the time to reach the end of segment k is at
-      least the time to cover that distance with acceleration ``share·a_max``.
+    * Accelerating from (v0, a0) at the path start: the time to reach the end of segment k is
+      at least the time to cover that distance with acceleration ``share·a_max``, raised from
+      a0 at the jerk share of ``j_max`` where the vehicle has one (a moving vehicle in the
+      TMS cannot reach its speed cap at once: without the ramp, most plans from a disturbed
+      state that broke j_max did so in their first second).
     * Braking to rest at the path end: likewise for the distance from the entry of segment k
       to the goal.
 

@@ -306,3 +306,24 @@ def test_default_plan_is_within_the_limits_and_the_papers_pipeline_is_not():
     paper = to.plan(p, "lp", "paper", formulation_options={"kinematic": False})
     assert paper.report.ok and paper.status == "limits_exceeded"
     assert max(tr.peak_abs(2) for tr in paper.trajectories) > 1.5**2 / 2
+
+
+@pytest.mark.parametrize("v0, a0", [(0.5, 0.2), (1.2, 0.0), (0.3, -0.4), (0.0, 0.3)])
+def test_min_travel_time_from_a_moving_state_matches_a_simulated_ramp(v0, a0):
+    """From (v0, a0) the fastest motion raises the acceleration at j up to a, then holds it
+    (a negative a0 counts as 0): integrated numerically here, independently of the closed
+    form and the Newton root of the code, for distances inside and past the ramp."""
+    from formulations.model import _min_travel_time
+
+    a, j = 0.7, 1.1
+    dt = 1e-5
+    t = np.arange(0.0, 6.0, dt)
+    acc = np.minimum(max(a0, 0.0) + j * t, a)
+    v = v0 + np.concatenate(([0.0], np.cumsum(0.5 * (acc[1:] + acc[:-1]) * dt)))
+    s = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)))
+    d = np.array([1e-3, 0.05, 0.2, 0.6, 2.0, 5.0])
+    expected = np.interp(d, s, t)
+    got = _min_travel_time(d, v0, a, j, a0)
+    np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-6)
+    # never shorter than with the acceleration limit alone
+    assert np.all(got >= _min_travel_time(d, v0, a) - 1e-12)

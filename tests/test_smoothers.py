@@ -64,6 +64,7 @@ def test_params_and_flags():
         "limits": True,
         "limit_subdivisions": 8,
         "solver": "clarabel",
+        "time_limit_s": None,
     }
     assert "subdivisions=8" in repr(sm)
     assert PaperSmoother.continuous and SplineSmoother.continuous

@@ -160,3 +160,30 @@ def test_osqp_still_served():
     assert len(trajs) == len(s.problem.vehicles)
     for info in sm.last_info:
         assert info.min_speed_mps >= -1e-9 and info.jerk_cost <= info.paper_jerk_cost * (1 + 1e-12)
+
+
+def test_time_limit_stops_the_rounds_and_the_plan_stays_safe(monkeypatch):
+    """With a budget the rounds stop once it is spent (every QP solve is made to take 50 ms
+    here), and every vehicle gets the better of its last round's trajectory and the paper's:
+    the plan still passes every safety check, and a vehicle whose limits cannot be met keeps
+    its exact excess reported. Without the budget the same schedule takes more rounds."""
+    import time
+
+    sched = CASES["impossible"]()
+    real = spline._qp
+
+    def slow(*args, **kw):
+        time.sleep(0.05)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(spline, "_qp", slow)
+    free = SplineSmoother()
+    free.trajectories(sched)
+    assert not free.last_timed_out and free.last_rounds > 2
+    capped = SplineSmoother(time_limit_s=0.06)
+    plan = to.smooth(sched, capped)
+    assert capped.last_timed_out and capped.last_rounds < free.last_rounds
+    assert plan.report.ok  # safe: v ≥ 0, continuity, kept times, zones
+    assert plan.status == "limits_exceeded"
+    with pytest.raises(ValueError, match="time_limit_s"):
+        SplineSmoother(time_limit_s=0).trajectories(sched)

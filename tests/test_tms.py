@@ -200,3 +200,11 @@ def test_lp_runs_without_its_kinematic_rows_unless_asked(wh):
         assert all(v.a_max_mps2 == 1.0 for v in s.problem.vehicles)
         sizes.append(s.n_constraints - s.problem.n_conflicts)
     assert sizes[0] == 0 and sizes[1] > 0 and sizes[2] > 0
+
+
+def test_drivable_tms_gives_the_spline_a_quarter_period_budget(wh):
+    rm, _ = wh
+    assert TMS.drivable(rm).smoother_options == {"time_limit_s": 0.25}
+    assert TMS.drivable(rm, period_s=2.0).smoother_options == {"time_limit_s": 0.5}
+    own = TMS.drivable(rm, smoother_options={"time_limit_s": None, "limit_subdivisions": 16})
+    assert own.smoother_options == {"time_limit_s": None, "limit_subdivisions": 16}

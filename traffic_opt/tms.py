@@ -648,13 +648,17 @@ class TMS:
     # ---- public ----------------------------------------------------------------------------
 
     @classmethod
-    def drivable(cls, roadmap, **options) -> TMS:
+    def drivable(cls, roadmap, *, smoother_options: dict | None = None, **options) -> TMS:
         """The TMS whose plans stay within ``a_max``/``j_max`` tick after tick: ``lp`` with
-        the kinematic rows, the ``spline`` smoother and ``continuation=True``. Other
-        parameters as for :class:`TMS` (not ``formulation``, ``smoother``,
-        ``formulation_options``, ``continuation``)."""
+        the kinematic rows, the ``spline`` smoother and ``continuation=True``. The spline
+        gets a quarter of the period as its budget (``time_limit_s``, unless
+        ``smoother_options`` sets one): from a disturbed state whose limits cannot be met
+        its QP otherwise took up to 14 s in one tick. Other parameters as for :class:`TMS`
+        (not ``formulation``, ``smoother``, ``formulation_options``, ``continuation``)."""
+        budget = {"time_limit_s": 0.25 * float(options.get("period_s", 1.0))}
         return cls(roadmap, formulation="lp", smoother="spline",
-                   formulation_options={"kinematic": True}, continuation=True, **options)
+                   formulation_options={"kinematic": True}, continuation=True,
+                   smoother_options={**budget, **(smoother_options or {})}, **options)
 
     def due(self, t_s: float) -> bool:
         """True when a period has passed since the last tick."""

@@ -429,12 +429,14 @@ class _FleetQP:
         size = self.n if full else self.ncol
         return sps.csc_matrix((v, (r, c)), shape=(size, size))
 
-    def solve(self, groups: list[_Group], solver: str) -> np.ndarray | None:
+    def solve(self, groups: list[_Group], solver: str,
+              time_limit_s: float | None = None) -> np.ndarray | None:
         """The QP with the active rows of ``groups``; x with the excess columns, or None.
 
         Solved on the reduced unknowns (:meth:`_reduce`) when possible, else (or when that
-        solve fails) on all of them.
+        solve fails) on all of them, within ``time_limit_s`` in all.
         """
+        t0 = time.perf_counter()
         (rr, cc, vv), b, pieces = self._rows(groups)
         m = b.size
         q = np.zeros(self.ncol)
@@ -450,11 +452,15 @@ class _FleetQP:
             col[S] = np.arange(ns)
             col[self.n :] = ns + np.arange(ne)
             A = sps.csc_matrix((vv, (rr, col[cc])), shape=(m, ns + ne))
-            z = _qp(Pt, np.concatenate((qt, q[self.n :])), A, b, solver)
+            z = _qp(Pt, np.concatenate((qt, q[self.n :])), A, b, solver, time_limit_s)
             if z is not None:
                 return back(z[:ns], z[ns:])
+        if time_limit_s is not None:
+            time_limit_s -= time.perf_counter() - t0
+            if time_limit_s <= 0:
+                return None
         A = sps.csc_matrix((vv, (rr, cc)), shape=(m, self.ncol))
-        return _qp(self._p_matrix(full=False), q, A, b, solver)
+        return _qp(self._p_matrix(full=False), q, A, b, solver, time_limit_s)
 
     def _rows(self, groups: list[_Group]):
         """``A x ≤ b`` of the active rows (and ``e ≥ 0``) as ``((rows, cols, values), b)``,
@@ -607,6 +613,14 @@ class SplineSmoother(Smoother):
         conservative by O(1/m²) (with 4 about 1–2 % of the peak, with 8 about 0.1 %).
     solver
         ``"clarabel"`` (interior point, accurate; default) or ``"osqp"``.
+    time_limit_s
+        Wall-clock budget of the QP rounds (``None``: none). When it runs out, the rounds
+        stop and every vehicle gets the better of its last round's trajectory and the
+        paper's, by the same exact checks as always (``v ≥ 0`` first, then the limits, then
+        ``∫ j²``), so the result is as safe as without a budget, only possibly less smooth.
+        Meant for the receding-horizon loop, where a schedule whose limits cannot be met
+        can otherwise keep the QP busy for seconds (measured: 14 s in one tick of the
+        disturbed 30-AGV jam).
 
     Attributes
     ----------
@@ -614,6 +628,8 @@ class SplineSmoother(Smoother):
         ``tuple[SplineInfo, ...]`` of the last :meth:`trajectories` call, one per vehicle.
     last_rounds
         Number of solves of the last call (the first, unconstrained one included).
+    last_timed_out
+        Whether the last call stopped at ``time_limit_s``.
     """
 
     name = "spline"
@@ -626,17 +642,22 @@ class SplineSmoother(Smoother):
         limits: bool = True,
         limit_subdivisions: int = 8,
         solver: str = "clarabel",
+        time_limit_s: float | None = None,
     ):
         self.subdivisions = subdivisions
         self.limits = limits
         self.limit_subdivisions = limit_subdivisions
         self.solver = solver
+        self.time_limit_s = time_limit_s
 
     # ---- public ----------------------------------------------------------------------------
 
     def trajectories(self, schedule) -> tuple[Trajectory, ...]:
         if self.solver not in ("clarabel", "osqp"):
             raise ValueError(f"unknown solver {self.solver!r}; use 'clarabel' or 'osqp'")
+        if self.time_limit_s is not None and not (
+                isinstance(self.time_limit_s, (int, float)) and self.time_limit_s > 0):
+            raise ValueError(f"time_limit_s must be None or > 0, got {self.time_limit_s!r}")
         pieces, _ = paper_pieces(schedule)
         p = schedule.problem
         vehicles = p.vehicles
@@ -655,8 +676,10 @@ class SplineSmoother(Smoother):
         paper_cost = np.add.reduceat(piece_jerk_cost(pieces.coeffs, h_all), pieces.offsets[:-1])
 
         t_start = time.perf_counter()
+        deadline = None if self.time_limit_s is None else t_start + float(self.time_limit_s)
+        self.last_timed_out = False
         vidx = np.arange(V)
-        res = self._optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max)
+        res = self._optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, deadline)
         elapsed = np.full(V, time.perf_counter() - t_start)
         if res is None:  # retry every vehicle alone
             coeffs = np.zeros_like(pieces.coeffs)
@@ -664,8 +687,12 @@ class SplineSmoother(Smoother):
             relaxed = np.zeros(V, dtype=bool)
             for i in range(V):
                 t_i = time.perf_counter()
+                if deadline is not None and t_i >= deadline:
+                    self.last_timed_out = True
+                    break  # the others keep the paper's trajectory
                 r1 = self._optimise(
-                    pieces, np.array([i]), vehicles, paper_cost[[i]], a_max[[i]], j_max[[i]]
+                    pieces, np.array([i]), vehicles, paper_cost[[i]], a_max[[i]], j_max[[i]],
+                    deadline,
                 )
                 elapsed[i] += time.perf_counter() - t_i
                 if r1 is not None:
@@ -681,8 +708,11 @@ class SplineSmoother(Smoother):
 
     # ---- the fleet QP ----------------------------------------------------------------------
 
-    def _optimise(self, pieces, vidx, vehicles, paper_cost, a_max, j_max):
-        """Constraint generation; ``(coeffs (P, 6), relaxed (V,))`` or None if a solve failed."""
+    def _optimise(self, pieces, vidx, vehicles, paper_cost, a_max, j_max, deadline=None):
+        """Constraint generation; ``(coeffs (P, 6), relaxed (V,))`` or None if a solve failed.
+
+        At ``deadline`` (``time.perf_counter()`` seconds) the rounds stop with the last
+        round's solution (a relaxation: :func:`_choose` checks it exactly)."""
         qp = _FleetQP(pieces, vidx, vehicles, paper_cost, a_max, j_max)
         P = qp.P
         # v ≥ 0: per piece the fewest sub-intervals whose Bernstein test certifies the
@@ -753,10 +783,18 @@ class SplineSmoother(Smoother):
                     g.act[grown] = True
             if not grew:
                 break
-            x = qp.solve(groups, self.solver)
+            left = None if deadline is None else deadline - time.perf_counter()
+            if left is not None and left <= 0:
+                self.last_timed_out = True
+                break
+            x_new = qp.solve(groups, self.solver, left)
             self.last_rounds += 1
-            if x is None:
+            if x_new is None:
+                if deadline is not None and time.perf_counter() >= deadline:
+                    self.last_timed_out = True
+                    break
                 return None
+            x = x_new
         relaxed = np.zeros(qp.V, dtype=bool)
         for key, lim in (("a", a_max), ("j", j_max)):
             with np.errstate(invalid="ignore"):
@@ -880,8 +918,10 @@ def _choose(pieces, h, coeffs, ok, relaxed, vehicles, paper_cost, a_max, j_max, 
     return tuple(info), tuple(out)
 
 
-def _qp(P, q, A, b, solver: str):
-    """min ½xᵀPx + qᵀx s.t. Ax ≤ b (``P`` upper triangle); the solution or None."""
+def _qp(P, q, A, b, solver: str, time_limit_s: float | None = None):
+    """min ½xᵀPx + qᵀx s.t. Ax ≤ b (``P`` upper triangle); the solution or None (also when
+    ``time_limit_s`` runs out)."""
+    t0 = time.perf_counter()
     if solver == "clarabel":
         import clarabel
 
@@ -900,6 +940,11 @@ def _qp(P, q, A, b, solver: str):
             if fast:
                 settings.iterative_refinement_enable = False
                 settings.static_regularization_constant = 1e-10
+            if time_limit_s is not None:
+                left = time_limit_s - (time.perf_counter() - t0)
+                if left <= 0:
+                    return None
+                settings.time_limit = left
             sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
             if sol.status == clarabel.SolverStatus.Solved:
                 break
@@ -920,6 +965,7 @@ def _qp(P, q, A, b, solver: str):
         eps_rel=1e-9,
         max_iter=20000,
         polishing=True,
+        **({} if time_limit_s is None else {"time_limit": max(time_limit_s, 1e-3)}),
     )
     r = m.solve(raise_error=False)
     if r.info.status_val not in (1, 2):
