@@ -3,7 +3,7 @@
 On the 30-AGV warehouse jam and on random 30-AGV warehouse scenarios, for every
 formulation × smoother, prints
 
-* the mean travel time and its change against the one-stage ``lp`` (same scenario),
+* the mean travel time and its change against the paper's LP (``lp paper``, same scenario),
 * the share of vehicles whose plan exceeds its a_max (exact peak, relative tolerance 1e-6),
 * the peak |a| and |j| over the fleet, and the fleet's total ∫ j² (m²/s⁵),
 * medians of the wall-clock times of Step 1, Step 2 and the whole cycle (``plan()``,
@@ -11,17 +11,17 @@ formulation × smoother, prints
 
 and, per scenario, a lower bound on the mean travel time of *any* plan with the heuristic's
 crossing order whose trajectories keep within a_max (:func:`drivable_lower_bound`): the
-one-stage LP with the necessary start/stop rows. It shows how much of the ΔT of the drivable
+paper's LP with the necessary start/stop rows. It shows how much of the ΔT of the drivable
 variants physics demands, and whether the issue's "within 2 %" target is reachable at all.
 
-Formulations compared: the one-stage LP (``lp 1-stage``, ``kinematic=False``: the paper's
-LP), the same with the lexicographic stage 2 (minimise the total variation of the inverse
-speeds within (1 + ε)·T*), the default ``lp`` (with the kinematic rows) without and with
-stage 2, and ``nlp`` (speed-jump penalty, IPOPT, fixed heuristic order).
+Formulations compared: the paper's LP (``lp paper``, ``kinematic=False``), the same with
+the lexicographic stage 2 (minimise the total variation of the inverse speeds within
+(1 + ε)·T*), the default ``lp`` (with the kinematic rows) without and with stage 2, and
+``nlp`` (speed-jump penalty, IPOPT, fixed heuristic order).
 
 The kinematic rows include the one-segment dip ("notch") rows of
 :func:`formulations.model.notch_ratio`. Output is flushed line by line. The default run (the
-jam and 3 random scenarios, 2 timed repeats) takes a few minutes; most of it is the one-stage
+jam and 3 random scenarios, 2 timed repeats) takes a few minutes; most of it is the paper's
 LP + spline, whose limits cannot be met, so its QP minimises the excess over many rows.
 
 A scenario whose crossing order the heuristic cannot make feasible is listed as such and
@@ -30,7 +30,7 @@ repeats.
 
 ``--sweep`` checks how robust the drivable default is instead: ``lp`` (with its kinematic
 rows) and the ``spline`` smoother (one run each, untimed) on the jam and on random warehouses with
-10, 20 and 30 AGVs (``--seeds`` seeds each), one line per scenario (ΔT against the one-stage
+10, 20 and 30 AGVs (``--seeds`` seeds each), one line per scenario (ΔT against the paper's
 LP, share of vehicles over a_max, peaks, plan status; ``limits_exceeded`` with no vehicle
 over a_max means a jerk excess), then the number of scenarios with any vehicle over a_max.
 """
@@ -52,12 +52,12 @@ from ._timing import machine
 A_RTOL = 1e-6
 print = functools.partial(print, flush=True)  # progress of a long run
 
-# "lp 1-stage" is the paper's LP (the reference of every ΔT); "lp" is the default, with the
+# "lp paper" is the paper's LP (the reference of every ΔT); "lp" is the default, with the
 # kinematic rows.
-ONE_STAGE = {"kinematic": False}
+PAPER_LP = {"kinematic": False}
 FORMULATIONS = {
-    "lp 1-stage": ("lp", ONE_STAGE),
-    "lp 1st+lex": ("lp", {**ONE_STAGE, "lexicographic": True}),
+    "lp paper": ("lp", PAPER_LP),
+    "lp paper+lex": ("lp", {**PAPER_LP, "lexicographic": True}),
     "lp": ("lp", {}),
     "lp lex": ("lp", {"lexicographic": True}),
     "nlp w=1": ("nlp", {"weight": 1.0}),
@@ -67,7 +67,7 @@ SMOOTHERS = ("paper", "spline")
 
 def scenario(kind: str, n_agvs: int, seed: int | None = None):
     """``(name, problem, t_ref)``: one warehouse scenario and the mean travel time of its
-    one-stage LP (the reference of ΔT), or ``(name, None, why)`` when the heuristic's
+    paper's LP (the reference of ΔT), or ``(name, None, why)`` when the heuristic's
     crossing order is infeasible (such a scenario says nothing about drivability)."""
     from traffic_opt.geometry import make_scenario
 
@@ -75,7 +75,7 @@ def scenario(kind: str, n_agvs: int, seed: int | None = None):
     try:
         p = make_scenario(kind, n_agvs=n_agvs, **({} if seed is None else {"seed": seed}))
         p = p.to_problem()
-        t_ref = to.solve(p, "lp", **ONE_STAGE).mean_travel_time_s
+        t_ref = to.solve(p, "lp", **PAPER_LP).mean_travel_time_s
     except (InfeasibleError, to.ProblemError) as exc:
         return name, None, str(exc).split(".")[0]
     return name, p, t_ref
@@ -114,7 +114,7 @@ def figures(plan) -> dict:
 
 def drivable_lower_bound(problem) -> float:
     """Mean travel time below which no plan with the heuristic's crossing order can stay
-    within a_max (and j_max): the one-stage LP plus the necessary rows of
+    within a_max (and j_max): the paper's LP plus the necessary rows of
     :func:`formulations.model.necessary_kinematic_constraints`."""
     import scipy.sparse as sp
 
@@ -192,7 +192,7 @@ def main(argv=None) -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--only", nargs="*", default=None, help="formulation labels to run")
     ap.add_argument("--sweep", action="store_true",
-                    help="robustness of lp kin + spline over many scenarios (untimed)")
+                    help="robustness of the default lp + spline over many scenarios (untimed)")
     ap.add_argument("--seeds", type=int, default=12, help="random seeds per size (--sweep)")
     ns = ap.parse_args(argv)
     if ns.sweep:
@@ -226,7 +226,7 @@ def main(argv=None) -> None:
                 except Exception as exc:  # report, do not hide
                     print(f"{name:<16} {label:<11} {smoother:<7} failed: {exc}"[:150])
                     continue
-                if t_ref is None and label == "lp 1-stage":
+                if t_ref is None and label == "lp paper":
                     t_ref = f["T"]
                 dt = 100 * (f["T"] / t_ref - 1) if t_ref else float("nan")
                 f["dT"] = dt

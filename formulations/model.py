@@ -194,11 +194,13 @@ def _min_travel_time(
     j = np.where(use, j, 1.0)  # placeholder where unused, keeps the arithmetic finite
     d, v0, a, j, a0 = np.broadcast_arrays(d, v0, a, j, np.clip(a0_mps2, 0.0, a))
     t1 = (a - a0) / j  # the ramp of the acceleration up to a
-    s1 = v0 * t1 + a0 * t1**2 / 2.0 + j * t1**3 / 6.0
-    v1 = v0 + a0 * t1 + j * t1**2 / 2.0
     rest = (v0 == 0.0) & (a0 == 0.0)
+    # (from rest s1 and t_late keep their closed forms: the same bits as before the ramp
+    # from a moving state was added)
+    s1 = np.where(rest, a**3 / (6.0 * j**2), v0 * t1 + a0 * t1**2 / 2.0 + j * t1**3 / 6.0)
+    v1 = v0 + a0 * t1 + j * t1**2 / 2.0
     t_late = np.where(
-        rest,  # from rest, in its closed form (as before the ramp from a0, v0 > 0 was added)
+        rest,
         (a**2 / (2.0 * j) + np.sqrt(np.maximum(a**4 / (4.0 * j**2) - 2.0 * a * (s1 - d), 0.0)))
         / a,
         t1 + (np.sqrt(v1**2 + 2.0 * a * np.maximum(d - s1, 0.0)) - v1) / a,
@@ -206,7 +208,7 @@ def _min_travel_time(
     # Within the ramp: the root of j t³/6 + a0 t²/2 + v0 t − d, exact from rest; elsewhere
     # by Newton from the upper bound (6 d / j)^(1/3): the cubic is increasing and convex for
     # t ≥ 0, so Newton descends monotonically onto the root.
-    t_ramp = np.cbrt(6.0 * d / j)
+    t_ramp = np.array(np.cbrt(6.0 * d / j), dtype=float)  # an array even for scalars
     k = np.flatnonzero(~rest & (d <= s1))
     if k.size:
         t, jk, ak, vk, dk = t_ramp.flat[k], j.flat[k], a0.flat[k], v0.flat[k], d.flat[k]
@@ -216,7 +218,6 @@ def _min_travel_time(
             t = t - step
             if np.all(np.abs(step) <= 1e-13 * np.maximum(t, 1e-3)):
                 break
-        t_ramp = t_ramp.copy()
         t_ramp.flat[k] = t
     t_jerk = np.where(d <= s1, t_ramp, t_late)
     return np.where(use, np.maximum(t_acc, t_jerk), t_acc)
@@ -368,8 +369,8 @@ def necessary_kinematic_constraints(
 ) -> tuple[sp.csr_matrix, np.ndarray]:
     """Rows ``A x ≤ b`` that *every* drivable plan satisfies: a relaxation, for lower bounds.
 
-    A trajectory with ``|a| ≤ a_max`` (and ``|j| ≤ j_max`` from a start at rest with zero
-    acceleration) that starts at ``v0`` needs at least the time of full acceleration to
+    A trajectory with ``|a| ≤ a_max`` (and ``|j| ≤ j_max``, the acceleration rising from
+    ``max(a0, 0)``) that starts at ``v0`` needs at least the time of full acceleration to
     reach any distance, and at least the time of a full stop to cover the rest of its path
     to the goal at rest. These are the start and end rows of :func:`kinematic_constraints`
     with the whole limits instead of the min-jerk shares, and without the ratio and notch

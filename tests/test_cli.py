@@ -77,21 +77,22 @@ def test_demo_runs_and_verifies(capsys):
     assert "verified: valid" in text and "agv4" in text
     # the default pipeline is drivable, the paper's is not
     assert "plan status: optimal" in text
-    assert "paper's pipeline (one-stage lp, paper smoother): status limits_exceeded" in text
+    assert ("paper's pipeline (lp without kinematic rows, paper smoother): status "
+            "limits_exceeded") in text
 
 
-def test_solve_one_stage_is_the_papers_lp(tmp_path, capsys):
+def test_solve_no_kinematic_is_the_papers_lp(tmp_path, capsys):
     p = crossing_lanes(4, n_segments=12, release_spread_s=3.0, seed=5, a_max_mps2=1.0)
     path, out = tmp_path / "problem.json", tmp_path / "plan.json"
     p.to_json(path)
-    for flags, options in (([], {}), (["--one-stage"], {"kinematic": False})):
+    for flags, options in (([], {}), (["--no-kinematic"], {"kinematic": False})):
         assert main(["solve", str(path), *flags, "-o", str(out)]) == 0
         doc = json.loads(out.read_text())
         assert doc["objective"] == pytest.approx(to.solve(p, "lp", **options).objective)
     assert doc["objective"] < to.solve(p, "lp").objective  # the rows cost time here
-    assert main(["solve", str(path), "--one-stage", "--formulation", "milp",
+    assert main(["solve", str(path), "--no-kinematic", "--formulation", "milp",
                  "-o", str(out)]) == 2
-    assert "one-stage" in capsys.readouterr().err
+    assert "no-kinematic" in capsys.readouterr().err
 
 
 def test_scenario_command_writes_a_problem(tmp_path):

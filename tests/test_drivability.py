@@ -285,7 +285,7 @@ def test_default_lp_has_the_rows_exactly_when_vehicles_carry_a_max():
     d, kin = to.solve(limited, "lp"), to.solve(limited, "lp", kinematic=True)
     assert d.n_constraints == kin.n_constraints > limited.n_conflicts
     assert d.objective == pytest.approx(kin.objective, rel=1e-9)
-    # the rows cost time: at least the hand-derived start from rest (see below)
+    # the rows cost time (starting and stopping at a share of a_max instead of in a segment)
     assert d.objective > to.solve(limited, "lp", kinematic=False).objective
 
 
@@ -308,22 +308,44 @@ def test_default_plan_is_within_the_limits_and_the_papers_pipeline_is_not():
     assert max(tr.peak_abs(2) for tr in paper.trajectories) > 1.5**2 / 2
 
 
-@pytest.mark.parametrize("v0, a0", [(0.5, 0.2), (1.2, 0.0), (0.3, -0.4), (0.0, 0.3)])
+def _simulated_ramp(v0, a0, a, j, d, dt=1e-5):
+    """Time to cover ``d`` when the acceleration rises from a0 at j up to a (then stays),
+    integrated numerically (trapezoids)."""
+    t = np.arange(0.0, 8.0, dt)
+    acc = np.minimum(a0 + j * t, a)
+    v = v0 + np.concatenate(([0.0], np.cumsum(0.5 * (acc[1:] + acc[:-1]) * dt)))
+    s = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)))
+    return np.interp(d, s, t)
+
+
+@pytest.mark.parametrize("v0, a0", [(0.5, 0.2), (1.2, 0.0), (0.3, -0.4), (0.0, 0.3), (0.4, 0.9)])
 def test_min_travel_time_from_a_moving_state_matches_a_simulated_ramp(v0, a0):
-    """From (v0, a0) the fastest motion raises the acceleration at j up to a, then holds it
-    (a negative a0 counts as 0): integrated numerically here, independently of the closed
-    form and the Newton root of the code, for distances inside and past the ramp."""
+    """From (v0, a0) the fastest motion raises the acceleration at j up to a, then holds it:
+    integrated numerically here, independently of the closed form and the Newton root of
+    the code, for distances inside and past the ramp (a0 ≥ a: no ramp). A negative a0 counts
+    as 0, which keeps the time a lower bound: never above the true ramp from a0 < 0."""
     from formulations.model import _min_travel_time
 
     a, j = 0.7, 1.1
-    dt = 1e-5
-    t = np.arange(0.0, 6.0, dt)
-    acc = np.minimum(max(a0, 0.0) + j * t, a)
-    v = v0 + np.concatenate(([0.0], np.cumsum(0.5 * (acc[1:] + acc[:-1]) * dt)))
-    s = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)))
-    d = np.array([1e-3, 0.05, 0.2, 0.6, 2.0, 5.0])
-    expected = np.interp(d, s, t)
+    d = np.array([0.0, 1e-3, 0.05, 0.2, 0.6, 2.0, 5.0])
     got = _min_travel_time(d, v0, a, j, a0)
-    np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(got, _simulated_ramp(v0, min(max(a0, 0.0), a), a, j, d),
+                               rtol=1e-6, atol=1e-8)
+    assert np.all(got <= _simulated_ramp(v0, min(a0, a), a, j, d) + 1e-8)
     # never shorter than with the acceleration limit alone
     assert np.all(got >= _min_travel_time(d, v0, a) - 1e-12)
+
+
+def test_min_travel_time_vectorised_over_mixed_states():
+    """One call over rest, moving and jerk-free entries (as the start rows call it) gives
+    the scalar calls' values."""
+    from formulations.model import _min_travel_time
+
+    d = np.array([0.3, 0.3, 2.0, 0.01, 4.0])
+    v0 = np.array([0.0, 0.8, 0.0, 0.2, 1.0])
+    a0 = np.array([0.0, 0.1, 0.0, 0.5, -0.2])
+    j = np.array([1.0, 1.0, np.nan, 2.0, 0.5])
+    got = _min_travel_time(d, v0, 0.7, j, a0)
+    one = [float(_min_travel_time(d[k], v0[k], 0.7, None if np.isnan(j[k]) else j[k], a0[k]))
+           for k in range(d.size)]
+    np.testing.assert_allclose(got, one, rtol=1e-12)

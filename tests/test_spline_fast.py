@@ -163,26 +163,31 @@ def test_osqp_still_served():
 
 
 def test_time_limit_stops_the_rounds_and_the_plan_stays_safe(monkeypatch):
-    """With a budget the rounds stop once it is spent (every QP solve is made to take 50 ms
-    here), and every vehicle gets the better of its last round's trajectory and the paper's:
-    the plan still passes every safety check, and a vehicle whose limits cannot be met keeps
-    its exact excess reported. Without the budget the same schedule takes more rounds."""
-    import time
+    """With a budget the rounds stop once it is spent (a fake clock that every QP solve
+    advances by 50 ms), and every vehicle gets the better of its last round's trajectory
+    and the paper's: the plan still passes every safety check, and the vehicles are marked
+    ``time_limit``. Without the budget the same schedule takes more rounds."""
+    import types
 
     sched = CASES["impossible"]()
     real = spline._qp
+    clock = [0.0]
 
     def slow(*args, **kw):
-        time.sleep(0.05)
+        clock[0] += 0.05
         return real(*args, **kw)
 
     monkeypatch.setattr(spline, "_qp", slow)
+    monkeypatch.setattr(spline, "time", types.SimpleNamespace(perf_counter=lambda: clock[0]))
     free = SplineSmoother()
     free.trajectories(sched)
     assert not free.last_timed_out and free.last_rounds > 2
     capped = SplineSmoother(time_limit_s=0.06)
     plan = to.smooth(sched, capped)
     assert capped.last_timed_out and capped.last_rounds < free.last_rounds
+    assert plan.extra["smoother_timed_out"]
+    assert {i.status for i in capped.last_info} <= {"time_limit", "paper_better",
+                                                    "negative_speed"}
     assert plan.report.ok  # safe: v ≥ 0, continuity, kept times, zones
     assert plan.status == "limits_exceeded"
     with pytest.raises(ValueError, match="time_limit_s"):

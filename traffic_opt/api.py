@@ -220,6 +220,8 @@ def smooth(schedule: Schedule, smoother="spline", **options) -> Plan:
     status = schedule.status.value if report.limits_ok else "limits_exceeded"
     info = getattr(model, "last_info", None)
     extra = {} if info is None else {"smoother_info": info}
+    if getattr(model, "last_timed_out", False):  # the spline's budget ran out
+        extra["smoother_timed_out"] = True
     return draft.with_(report=report, status=status, extra=extra)
 
 
@@ -235,7 +237,9 @@ def plan(
     """Both steps: ``solve`` then ``smooth``, verified.
 
     The defaults, ``lp`` (with its kinematic rows for vehicles that carry ``a_max``) and
-    ``spline``, give plans within the vehicles' limits (issue 6). The paper's own pipeline
+    ``spline``, are meant to give plans within the vehicles' limits, and did on every
+    warehouse scenario of ``python -m benchmarks.drivability --sweep`` for a_max (2 of 38
+    exceed j_max; their status says so). The paper's own pipeline
     is ``plan(problem, "lp", "paper", formulation_options={"kinematic": False})``.
 
     ``formulation_options`` and ``smoother_options`` go to the two constructors;

@@ -37,9 +37,11 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--smoother", default="spline", help="spline, paper, none (default spline)")
     s.add_argument("--backend", help="solver backend of the formulation")
     s.add_argument("--time-limit", type=float, help="solver time limit in seconds")
-    s.add_argument("--one-stage", action="store_true",
+    s.add_argument("--no-kinematic", action="store_true",
                    help="lp without its kinematic rows: the paper's LP (faster and shorter, "
-                        "but not drivable within a_max)")
+                        "but not drivable within a_max; pair it with --smoother paper for the "
+                        "paper's pipeline: the spline cannot meet the limits on it, and "
+                        "takes seconds trying)")
     s.add_argument("-o", "--output", required=True, help="where to write the plan JSON")
 
     v = sub.add_parser("verify", help="check a plan.json against its problem.json")
@@ -104,9 +106,10 @@ def _cmd_solve(args) -> int:
         options["backend"] = args.backend
     if args.time_limit is not None:
         options["time_limit_s"] = args.time_limit
-    if args.one_stage:
+    if args.no_kinematic:
         if args.formulation != "lp":
-            raise ProblemError(f"needs --formulation lp, got {args.formulation!r}", "one-stage")
+            raise ProblemError(f"needs --formulation lp, got {args.formulation!r}",
+                               "no-kinematic")
         options["kinematic"] = False
     result = plan(problem, args.formulation, args.smoother, formulation_options=options)
     result.to_json(args.output, indent=1)
@@ -190,7 +193,8 @@ def _cmd_demo(args) -> int:
     m = paper.metrics()
     n_over = len({v.vehicle for v in paper.report.limit_violations})
     dt = 100 * (s.mean_travel_time_s / paper.schedule.mean_travel_time_s - 1)
-    print(f"the paper's pipeline (one-stage lp, paper smoother): status {paper.status}, "
+    print(f"the paper's pipeline (lp without kinematic rows, paper smoother): status "
+          f"{paper.status}, "
           f"mean travel time {paper.schedule.mean_travel_time_s:.3f} s (this plan: "
           f"{dt:+.1f} %), peak |a| {m.peak_abs_a_mps2.max():.3f} m/s², peak |j| "
           f"{m.peak_abs_j_mps3.max():.3f} m/s³, {n_over} of {problem.n_vehicles} vehicles "

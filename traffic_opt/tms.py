@@ -653,12 +653,15 @@ class TMS:
         the kinematic rows, the ``spline`` smoother and ``continuation=True``. The spline
         gets a quarter of the period as its budget (``time_limit_s``, unless
         ``smoother_options`` sets one): from a disturbed state whose limits cannot be met
-        its QP otherwise took up to 14 s in one tick. Other parameters as for :class:`TMS`
-        (not ``formulation``, ``smoother``, ``formulation_options``, ``continuation``)."""
-        budget = {"time_limit_s": 0.25 * float(options.get("period_s", 1.0))}
-        return cls(roadmap, formulation="lp", smoother="spline",
-                   formulation_options={"kinematic": True}, continuation=True,
-                   smoother_options={**budget, **(smoother_options or {})}, **options)
+        its QP otherwise took up to 14 s in one tick. The budget is per smoothing call; a
+        tick that tries another crossing order (or the retry from a = 0) smooths again.
+        Other parameters as for :class:`TMS` (not ``formulation``, ``smoother``,
+        ``formulation_options``, ``continuation``)."""
+        tms = cls(roadmap, formulation="lp", smoother="spline",
+                  formulation_options={"kinematic": True}, continuation=True,
+                  smoother_options=smoother_options, **options)
+        tms.smoother_options.setdefault("time_limit_s", 0.25 * tms.period_s)
+        return tms
 
     def due(self, t_s: float) -> bool:
         """True when a period has passed since the last tick."""
@@ -702,10 +705,12 @@ class TMS:
         self.active = self._activate(t_s, states, problem, result, conflicts_key, s_now)
         sched = result.schedule
         step1 = sched.heuristic_time_s + sched.build_time_s + sched.solve_time_s
+        cut = "; the smoother stopped at its time limit" \
+            if result.extra.get("smoother_timed_out") else ""
         rec = TickRecord(t_s, True, problem.n_vehicles, problem.n_conflicts, t1 - t0, t2 - t1,
                          (t3 - t2) - result.smooth_time_s, result.smooth_time_s,
                          time.perf_counter() - t_start, result.status,
-                         f"step 1 solver {1e3 * step1:.2f} ms")
+                         f"step 1 solver {1e3 * step1:.2f} ms{cut}")
         self.records.append(rec)
         return rec
 

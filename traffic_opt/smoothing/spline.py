@@ -107,6 +107,7 @@ a paper plan that violates the limits.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import time
@@ -142,7 +143,9 @@ class SplineInfo:
         ``"optimal"``; ``"limits_relaxed"`` (the limits could not be met with the Bernstein
         bounds, the excess over them was minimised; being conservative, the exact excess
         can still come out 0); ``"paper_better"``; ``"qp_failed"``; ``"negative_speed"`` (the
-        QP solution failed the exact ``v ≥ 0`` check).
+        QP solution failed the exact ``v ≥ 0`` check); ``"time_limit"`` (the rounds stopped
+        at ``time_limit_s`` before this vehicle's QP was settled: its trajectory, spline or
+        paper, is the better one by the exact checks, and its figures are exact).
     jerk_cost, paper_jerk_cost
         Exact ``∫ j²`` of the returned trajectory and of the paper's.
     min_speed_mps, peak_abs_a_mps2, peak_abs_j_mps3
@@ -452,7 +455,10 @@ class _FleetQP:
             col[S] = np.arange(ns)
             col[self.n :] = ns + np.arange(ne)
             A = sps.csc_matrix((vv, (rr, col[cc])), shape=(m, ns + ne))
-            z = _qp(Pt, np.concatenate((qt, q[self.n :])), A, b, solver, time_limit_s)
+            left = None if time_limit_s is None else time_limit_s - (time.perf_counter() - t0)
+            if left is not None and left <= 0:
+                return None
+            z = _qp(Pt, np.concatenate((qt, q[self.n :])), A, b, solver, left)
             if z is not None:
                 return back(z[:ns], z[ns:])
         if time_limit_s is not None:
@@ -617,10 +623,15 @@ class SplineSmoother(Smoother):
         Wall-clock budget of the QP rounds (``None``: none). When it runs out, the rounds
         stop and every vehicle gets the better of its last round's trajectory and the
         paper's, by the same exact checks as always (``v ≥ 0`` first, then the limits, then
-        ``∫ j²``), so the result is as safe as without a budget, only possibly less smooth.
-        Meant for the receding-horizon loop, where a schedule whose limits cannot be met
-        can otherwise keep the QP busy for seconds (measured: 14 s in one tick of the
-        disturbed 30-AGV jam).
+        ``∫ j²``), with the status ``"time_limit"``: as safe as without a budget, only
+        possibly less smooth. If neither trajectory of a vehicle passes ``v ≥ 0`` (the rows
+        that would have fixed it were not reached; typical from a disturbed state),
+        :func:`traffic_opt.smooth` raises ``SolverError`` as it does for any unsafe plan. The
+        budget is checked between rounds and handed to the solver, which checks it only
+        after its first factorisation: a call can overrun it by about one factorisation and
+        one iteration. Meant for the receding-horizon loop, where a schedule whose limits
+        cannot be met can otherwise keep the QP busy for seconds (measured: 14 s in one tick
+        of the disturbed 30-AGV jam).
 
     Attributes
     ----------
@@ -704,6 +715,11 @@ class SplineSmoother(Smoother):
         self.last_info, out = _choose(
             pieces, h_all, coeffs, ok, relaxed, vehicles, paper_cost, a_max, j_max, elapsed
         )
+        if self.last_timed_out:  # the excess flags of cut rounds are not final
+            self.last_info = tuple(
+                dataclasses.replace(info, status="time_limit")
+                if info.status in ("optimal", "limits_relaxed", "qp_failed") else info
+                for info in self.last_info)
         return out
 
     # ---- the fleet QP ----------------------------------------------------------------------
@@ -932,6 +948,7 @@ def _qp(P, q, A, b, solver: str, time_limit_s: float | None = None):
         # regularisation is then lowered (1e-8 → 1e-10), else the unrefined directions
         # stall short of 1e-10 on the large relaxed QPs. A solve that does not reach
         # "Solved" that way is repeated with Clarabel's defaults (refinement on).
+        usable = None  # an "AlmostSolved" fast pass, kept in case the refined one runs out
         for fast in (True, False):
             settings = clarabel.DefaultSettings()
             settings.verbose = False
@@ -943,14 +960,14 @@ def _qp(P, q, A, b, solver: str, time_limit_s: float | None = None):
             if time_limit_s is not None:
                 left = time_limit_s - (time.perf_counter() - t0)
                 if left <= 0:
-                    return None
+                    break
                 settings.time_limit = left
             sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
             if sol.status == clarabel.SolverStatus.Solved:
-                break
-        if sol.status not in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
-            return None
-        return np.array(sol.x)
+                return np.array(sol.x)
+            if sol.status == clarabel.SolverStatus.AlmostSolved:
+                usable = np.array(sol.x)
+        return usable
     import osqp
 
     m = osqp.OSQP()
