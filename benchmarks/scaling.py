@@ -199,9 +199,9 @@ def run_case(case: Case) -> dict:
     row.n_segments, row.n_conflicts = int(problem.n_segments), int(problem.n_conflicts)
     if case.time_limit_s is not None:
         options = {**options, "time_limit_s": float(case.time_limit_s)}
-    if name == "lp":
+    if name in ("lp", "milp"):
         # The paper's claims are about its LP, and the gap compares the formulations on one
-        # problem: qp/nlp/milp have no kinematic rows.
+        # problem: qp/nlp have no kinematic rows.
         options = {**options, "kinematic": False}
     out: dict = {}
 

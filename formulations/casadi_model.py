@@ -318,13 +318,15 @@ class Candidate:
 
 
 def order_lp_point(
-    problem: Problem, order_first: np.ndarray, backend: str, time_limit_s: float | None
+    problem: Problem, order_first: np.ndarray, backend: str, time_limit_s: float | None,
+    kinematic: bool = False,
 ) -> tuple[np.ndarray | None, Status, str]:
-    """Solve the fixed-order LP; returns (x or None, LP status, solver message)."""
+    """Solve the fixed-order LP (with the kinematic rows if asked); returns (x or None, LP
+    status, solver message)."""
     from . import backends
     from .lp import order_lp
 
-    prog = order_lp(problem, order_first)
+    prog = order_lp(problem, order_first, kinematic=kinematic)
     res = backends.solve(prog, backend, time_limit_s=time_limit_s)
     x = None
     if res.status == Status.OPTIMAL and res.x is not None:

@@ -30,6 +30,12 @@ dominates; ``Schedule.mip_gap`` is reported relative to the mean travel time and
 row (the optimum is never worse than a feasible order) and is the incumbent if the MILP
 finds none in time.
 
+**Kinematic rows.** By default (``kinematic=True``), as in ``lp``, the linear drivability
+rows of :func:`formulations.model.kinematic_constraints` are added for every vehicle that
+carries ``a_max`` (they do not depend on the order), so that ``milp`` is the optimal order
+for the same problem ``lp`` solves, and the yardstick of its heuristic's gap there. A problem
+without limits gets none.
+
 **Polish.** Integrality and feasibility tolerances let a row switched "on" by a y within
 1e-6 of 1 slip by M·1e-6, so the order is read off the binaries and the LP for that order is
 solved exactly; the result verifies. Status ``optimal`` when HiGHS proved optimality (to its
@@ -53,7 +59,13 @@ from . import backends
 from .backends import LinearProgram
 from .base import Formulation
 from .casadi_model import forced_side, order_lp_point, remaining, verified
-from .model import SAFETY_MARGIN_S, bounds, conflict_times, objective_vector
+from .model import (
+    SAFETY_MARGIN_S,
+    bounds,
+    conflict_times,
+    kinematic_constraints,
+    objective_vector,
+)
 
 __all__ = ["MILP", "big_m", "milp_program"]
 
@@ -71,10 +83,12 @@ def big_m(problem: Problem, margin_s: float = SAFETY_MARGIN_S) -> np.ndarray:
     return np.maximum(np.column_stack((m_a, m_b)), 0.0)
 
 
-def milp_program(problem: Problem, cutoff_s: float | None = None) -> LinearProgram:
+def milp_program(problem: Problem, cutoff_s: float | None = None,
+                 kinematic: bool = False) -> LinearProgram:
     """The MILP over z = [u; y] with u = x − 1/v_max (delays) and y the order binaries.
 
-    ``cutoff_s`` adds the row "mean travel time ≤ cutoff_s".
+    ``cutoff_s`` adds the row "mean travel time ≤ cutoff_s"; ``kinematic`` the kinematic
+    rows (on u: A x ≤ b is A u ≤ b − A/v_max).
     """
     n, C = problem.n_segments, problem.n_conflicts
     lo, hi = bounds(problem)
@@ -93,6 +107,11 @@ def milp_program(problem: Problem, cutoff_s: float | None = None) -> LinearProgr
         b_rows = (ct.exit[1] - ct.entry[0]).tocsr()
         blocks.append(sp.hstack([b_rows, sp.diags(-m[:, 1])]))
         rhs.append(rel[:, 0] - rel[:, 1] - clr - b_rows @ lo)
+    if kinematic:
+        ak, bk = kinematic_constraints(problem)
+        if bk.size:
+            blocks.append(sp.hstack([ak, sp.csr_matrix((bk.size, C))]))
+            rhs.append(bk - ak @ lo)
     if cutoff_s is not None:
         blocks.append(sp.hstack([sp.csr_matrix(c), sp.csr_matrix((1, C))]))
         rhs.append(np.array([cutoff_s - c @ lo]))
@@ -127,6 +146,9 @@ class MILP(Formulation):
         Backend of the heuristic-order and polish LPs.
     cutoff
         Add the heuristic order's LP optimum as an objective cut-off row.
+    kinematic
+        Add the kinematic rows of ``lp`` for vehicles that carry ``a_max`` (default, as in
+        ``lp``); ``False`` gives the exact optimum of the paper's problem.
     time_limit_s
         Wall-clock budget of the MILP search; when it runs out the verified incumbent is
         returned with status ``time_limit`` and its ``mip_gap``. The heuristic-order and
@@ -143,12 +165,14 @@ class MILP(Formulation):
         backend: str | None = None,
         lp_backend: str = "direct",
         cutoff: bool = True,
+        kinematic: bool = True,
         time_limit_s: float | None = None,
         verbose: bool = False,
     ):
         super().__init__(backend=backend, time_limit_s=time_limit_s, verbose=verbose)
         self.lp_backend = lp_backend
         self.cutoff = cutoff
+        self.kinematic = kinematic
 
     def _solve(self, problem: Problem, *, warm_start=None, order=None) -> Schedule:
         backend = self.backend or "highs"
@@ -162,7 +186,8 @@ class MILP(Formulation):
         h_order = heuristic_order(problem) if order is None else order
         t_heur = time.perf_counter() - t0
         t0 = time.perf_counter()
-        x_h, _, _ = order_lp_point(problem, h_order, self.lp_backend, None)
+        kin = bool(self.kinematic)
+        x_h, _, _ = order_lp_point(problem, h_order, self.lp_backend, None, kin)
         incumbent = verified(problem, "heuristic", x_h, h_order)
         if incumbent is not None:
             extra["heuristic_objective_s"] = incumbent.objective
@@ -173,7 +198,7 @@ class MILP(Formulation):
         if self.cutoff and incumbent is not None:
             # Relative slack so the incumbent's own point stays feasible through round-off.
             cutoff = incumbent.objective * (1 + 1e-7) + 1e-9
-        prog = milp_program(problem, cutoff)
+        prog = milp_program(problem, cutoff, kin)
         t_model = time.perf_counter() - t0
         res = backends.solve(prog, backend, time_limit_s=remaining(deadline),
                              verbose=self.verbose)
@@ -195,8 +220,11 @@ class MILP(Formulation):
                 return _with(problem, incumbent, Status.TIME_LIMIT, float("nan"),
                              "HiGHS reported infeasibility although the heuristic order is "
                              "feasible; returning the heuristic schedule", extra, common)
+            limited = any(v.a_max_mps2 is not None for v in problem.vehicles)
+            rows = " and the kinematic rows (kinematic=False drops them)" if kin and limited \
+                else ""
             raise InfeasibleError(
-                "no crossing order admits a schedule within the speed bounds "
+                f"no crossing order admits a schedule within the speed bounds{rows} "
                 f"(the MILP is infeasible; solver: {res.message})"
             )
 
@@ -208,7 +236,7 @@ class MILP(Formulation):
             veh = problem.conflict_vehicles
             order_m = np.where(y > 0.5, veh[:, 0], veh[:, 1]) if veh.size else np.zeros(0, int)
             extra["milp_objective_s"] = float(objective_vector(problem) @ (res.x[:n] + lo))
-            xp, _, msg = order_lp_point(problem, order_m, self.lp_backend, None)
+            xp, _, msg = order_lp_point(problem, order_m, self.lp_backend, None, kin)
             found = verified(problem, "milp", xp, order_m)
             if found is None:
                 extra["polish_message"] = f"the polish LP failed ({msg})"

@@ -134,7 +134,8 @@ def _fallback(problem: Problem, failed: Schedule, reason: str) -> Schedule:
         # that no schedule exists, let the exact MILP find an order or prove there is none.
         import formulations
 
-        exact = formulations.get("milp")(time_limit_s=30.0).solve(problem)
+        # (without kinematic rows: the proof is about the zones and the speed bounds)
+        exact = formulations.get("milp")(time_limit_s=30.0, kinematic=False).solve(problem)
         if exact.ok and verify(problem, exact).ok:
             good = [exact]
         elif exact.status == Status.INFEASIBLE:

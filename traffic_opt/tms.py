@@ -949,7 +949,8 @@ class TMS:
             why = "it found none within its time limit"
             try:
                 exact = solve(problem, "milp", fallback=False,
-                              time_limit_s=max(0.5 * self.period_s, 0.05))
+                              time_limit_s=max(0.5 * self.period_s, 0.05),
+                              kinematic=bool(fopts.get("kinematic", False)))
             except InfeasibleError:
                 exact, why = None, "it proves that none exists"
             except SolverError as exc:
@@ -969,11 +970,11 @@ class TMS:
         return plan(problem, self.formulation, self.smoother, **kw)
 
     def _formulation_options(self) -> dict:
-        """The formulation's options, with the TMS's default for ``lp``: no kinematic rows
-        unless asked for (without the continuation they fail in the loop: on the 30-AGV jam
-        almost every tick ended ``limits_exceeded``, with a 248 ms median; see
-        :meth:`drivable`)."""
-        if self.formulation == "lp" and "kinematic" not in self.formulation_options:
+        """The formulation's options, with the TMS's default for ``lp`` and ``milp``: no
+        kinematic rows unless asked for (without the continuation they fail in the loop: on
+        the 30-AGV jam almost every tick ended ``limits_exceeded``, with a 248 ms median;
+        see :meth:`drivable`)."""
+        if self.formulation in ("lp", "milp") and "kinematic" not in self.formulation_options:
             return {**self.formulation_options, "kinematic": False}
         return self.formulation_options
 
