@@ -433,13 +433,12 @@ class _FleetQP:
         return sps.csc_matrix((v, (r, c)), shape=(size, size))
 
     def solve(self, groups: list[_Group], solver: str,
-              time_limit_s: float | None = None) -> np.ndarray | None:
+              deadline: float | None = None) -> np.ndarray | None:
         """The QP with the active rows of ``groups``; x with the excess columns, or None.
 
         Solved on the reduced unknowns (:meth:`_reduce`) when possible, else (or when that
-        solve fails) on all of them, within ``time_limit_s`` in all.
+        solve fails) on all of them, by ``deadline`` (``time.perf_counter()`` seconds).
         """
-        t0 = time.perf_counter()
         (rr, cc, vv), b, pieces = self._rows(groups)
         m = b.size
         q = np.zeros(self.ncol)
@@ -455,18 +454,11 @@ class _FleetQP:
             col[S] = np.arange(ns)
             col[self.n :] = ns + np.arange(ne)
             A = sps.csc_matrix((vv, (rr, col[cc])), shape=(m, ns + ne))
-            left = None if time_limit_s is None else time_limit_s - (time.perf_counter() - t0)
-            if left is not None and left <= 0:
-                return None
-            z = _qp(Pt, np.concatenate((qt, q[self.n :])), A, b, solver, left)
+            z = _qp(Pt, np.concatenate((qt, q[self.n :])), A, b, solver, deadline)
             if z is not None:
                 return back(z[:ns], z[ns:])
-        if time_limit_s is not None:
-            time_limit_s -= time.perf_counter() - t0
-            if time_limit_s <= 0:
-                return None
         A = sps.csc_matrix((vv, (rr, cc)), shape=(m, self.ncol))
-        return _qp(self._p_matrix(full=False), q, A, b, solver, time_limit_s)
+        return _qp(self._p_matrix(full=False), q, A, b, solver, deadline)
 
     def _rows(self, groups: list[_Group]):
         """``A x ≤ b`` of the active rows (and ``e ≥ 0``) as ``((rows, cols, values), b)``,
@@ -799,11 +791,10 @@ class SplineSmoother(Smoother):
                     g.act[grown] = True
             if not grew:
                 break
-            left = None if deadline is None else deadline - time.perf_counter()
-            if left is not None and left <= 0:
+            if deadline is not None and time.perf_counter() >= deadline:
                 self.last_timed_out = True
                 break
-            x_new = qp.solve(groups, self.solver, left)
+            x_new = qp.solve(groups, self.solver, deadline)
             self.last_rounds += 1
             if x_new is None:
                 if deadline is not None and time.perf_counter() >= deadline:
@@ -934,10 +925,9 @@ def _choose(pieces, h, coeffs, ok, relaxed, vehicles, paper_cost, a_max, j_max, 
     return tuple(info), tuple(out)
 
 
-def _qp(P, q, A, b, solver: str, time_limit_s: float | None = None):
+def _qp(P, q, A, b, solver: str, deadline: float | None = None):
     """min ½xᵀPx + qᵀx s.t. Ax ≤ b (``P`` upper triangle); the solution or None (also when
-    ``time_limit_s`` runs out)."""
-    t0 = time.perf_counter()
+    the ``deadline``, in ``time.perf_counter()`` seconds, has passed)."""
     if solver == "clarabel":
         import clarabel
 
@@ -957,8 +947,8 @@ def _qp(P, q, A, b, solver: str, time_limit_s: float | None = None):
             if fast:
                 settings.iterative_refinement_enable = False
                 settings.static_regularization_constant = 1e-10
-            if time_limit_s is not None:
-                left = time_limit_s - (time.perf_counter() - t0)
+            if deadline is not None:
+                left = deadline - time.perf_counter()
                 if left <= 0:
                     break
                 settings.time_limit = left
@@ -970,6 +960,9 @@ def _qp(P, q, A, b, solver: str, time_limit_s: float | None = None):
         return usable
     import osqp
 
+    left = None if deadline is None else deadline - time.perf_counter()
+    if left is not None and left <= 0:
+        return None
     m = osqp.OSQP()
     m.setup(
         P,
@@ -982,7 +975,7 @@ def _qp(P, q, A, b, solver: str, time_limit_s: float | None = None):
         eps_rel=1e-9,
         max_iter=20000,
         polishing=True,
-        **({} if time_limit_s is None else {"time_limit": max(time_limit_s, 1e-3)}),
+        **({} if left is None else {"time_limit": left}),
     )
     r = m.solve(raise_error=False)
     if r.info.status_val not in (1, 2):
