@@ -140,10 +140,9 @@ class MILP(Formulation):
     Parameters
     ----------
     backend
-        ``"highs"`` (default: cvxpy + HiGHS) or ``"direct"`` (highspy, no modelling layer).
-        The cvxpy path is meant to be the default, but the cvxpy backend currently passes
-        the integer columns in a form cvxpy 1.9 rejects (``integer=`` needs a tuple of index
-        arrays), so it fails until that is fixed in ``formulations/backends``.
+        ``"highs"`` (default: cvxpy + HiGHS) or ``"direct"`` (highspy, no modelling layer:
+        it takes the MIP start, and it spares the first call of a process cvxpy's import,
+        about 0.4 s; the TMS's MILP of last resort uses it).
     lp_backend
         Backend of the start-order and polish LPs.
     cutoff

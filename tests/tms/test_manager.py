@@ -94,7 +94,7 @@ def test_a_failed_tick_keeps_the_previous_plan(wh, monkeypatch):
     tms.tick(0.0, [VehicleState(v, it, 0.0) for v, it in its.items()])
     good = tms.active
 
-    def boom(horizon):
+    def boom(horizon, **_):
         raise InfeasibleError("planted")
 
     monkeypatch.setattr(tms, "plan", boom)

@@ -41,7 +41,7 @@ class Horizon:
         The problem from the tick time on (vehicle ``i`` is the ``i``-th moving state).
     keys
         One identity per conflict that is stable across ticks: ``(id_a, id_b, itinerary a,
-        itinerary b, first segment a, first segment b)`` (itineraries by ``id()``, segments
+        itinerary b, first segment a, first segment b)`` (itineraries by their ``key``, segments
         in the itineraries' global numbering). The crossing order of the previous plan is
         looked up by them (:meth:`OrderCascade.held_order
         <traffic_opt.tms.ordering.OrderCascade.held_order>`).
@@ -228,7 +228,7 @@ class HorizonBuilder:
             prev = active.order if active is not None else {}
             for r in both.tolist():
                 ia, ib = int(a[r]), int(b[r])
-                key = (ids[ia], ids[ib], id(states[ia].itinerary), id(states[ib].itinerary),
+                key = (ids[ia], ids[ib], states[ia].itinerary.key, states[ib].itinerary.key,
                        int(fa[r]), int(fb[r]))
                 first = prev.get(key)
                 if first is None:  # the one closer to leaving the zone keeps precedence
@@ -242,7 +242,7 @@ class HorizonBuilder:
         keep = ~drop
         rows = zip(a[keep].tolist(), b[keep].tolist(), nfa[keep].tolist(), nla[keep].tolist(),
                    nfb[keep].tolist(), nlb[keep].tolist(), fa[keep].tolist(), fb[keep].tolist())
-        its = [id(st.itinerary) for st in states]
+        its = [st.itinerary.key for st in states]
         conflicts, keys = [], []
         for ia, ib, f0, l0, f1, l1, ga, gb in rows:
             conflicts.append(unchecked_conflict((ids[ia], ids[ib]), ((f0, l0), (f1, l1))))

@@ -95,6 +95,16 @@ class Itinerary:
         return float(self.leg_start_m[-1])
 
     @cached_property
+    def key(self) -> tuple:
+        """A hashable identity of the itinerary's content: its legs' lanes, segment bounds and
+        speed bounds, its dwells and its start. Two itineraries built alike (a simulation
+        that undoes an assignment after a failed tick and makes it again) share their key,
+        so the TMS keeps its zone table and the crossing orders named by it."""
+        legs = tuple((tuple(int(k) for k in leg.route.lanes), leg.bounds_m.tobytes(),
+                      leg.v_min_mps.tobytes(), leg.v_max_mps.tobytes()) for leg in self.legs)
+        return (legs, self.dwell_s, self.dwell_length_m, self.a_plan_mps2, self.start_m)
+
+    @cached_property
     def _layout(self):
         bounds, vmin, vmax, dwell = [], [], [], []
         for j, leg in enumerate(self.legs):

@@ -25,7 +25,7 @@ from ..plans import Plan
 from ..problem import Problem
 from ..schedule import Status
 from .horizon import Horizon, HorizonBuilder
-from .ordering import ORDER_RULES, OrderCascade
+from .ordering import ORDER_RULES, BackgroundSearch, OrderCascade
 from .state import ActivePlan, TickRecord, VehicleState
 from .zones import zone_table
 
@@ -90,8 +90,9 @@ class TMS:
         Wall-clock budget per tick of the crossing-order improvement of a formulation with
         ``improves_order`` (``lp``: its ``budget_s``, capped to this): ``"auto"`` (default)
         is 15 % of the period; ``None`` leaves the formulation's own budget (e.g. a
-        deterministic ``max_evaluations``); ``0`` turns the improvement off (the cascade's
-        first feasible order, as before issue 22).
+        deterministic ``max_evaluations``, not cut short by the period); ``0`` turns the
+        improvement off (the cascade's first feasible order, as before issue 22). A budget
+        is also cut to what is left of the period (see :meth:`plan`).
 
     Notes
     -----
@@ -107,6 +108,10 @@ class TMS:
     formulation given by name that has a ``kinematic`` parameter (``lp``, ``milp``) runs
     without the rows unless ``formulation_options`` sets it; an instance runs as it is.
     """
+
+    #: Share of the period a tick keeps for Step 2 and the verifier when it gives the order
+    #: improvement and the MILP of last resort what is left of the period.
+    STEP2_RESERVE = 0.25
 
     def __init__(self, roadmap, *, formulation="lp", smoother="paper",
                  formulation_options: dict | None = None, smoother_options: dict | None = None,
@@ -160,8 +165,8 @@ class TMS:
         self.records: list[TickRecord] = []
         self._zone_key: tuple = ()
         self._zones = np.zeros((0, 6), dtype=int)
-        self._zone_its: list = []
         self._last_tick_s = -math.inf
+        self._search = BackgroundSearch()
 
     # ---- public ----------------------------------------------------------------------------
 
@@ -196,9 +201,9 @@ class TMS:
 
     @property
     def ordering(self) -> OrderCascade:
-        """The crossing-order cascade of a tick (``order_rule``; the MILP within half a
-        period, at least 50 ms)."""
-        return OrderCascade(self.order_rule, milp_time_limit_s=max(0.5 * self.period_s, 0.05))
+        """The crossing-order cascade of a tick (``order_rule``; the MILP within three
+        periods, in the background past the tick's deadline, see :meth:`plan`)."""
+        return OrderCascade(self.order_rule, milp_time_limit_s=max(3 * self.period_s, 0.15))
 
     @property
     def builder(self) -> HorizonBuilder:
@@ -241,7 +246,7 @@ class TMS:
         problem = horizon.problem
         t2 = time.perf_counter()
         try:
-            result = self.plan(horizon)
+            result = self.plan(horizon, budget_s=self.period_s - (t2 - t_start))
         except (InfeasibleError, SolverError, ProblemError) as exc:
             return self._fail(t_s, states, t_start, t1 - t0, t2 - t1,
                               time.perf_counter() - t2, exc, problem)
@@ -257,9 +262,20 @@ class TMS:
         self.records.append(rec)
         return rec
 
-    def plan(self, horizon: Horizon) -> Plan:
+    def plan(self, horizon: Horizon, *, budget_s: float | None = None) -> Plan:
         """Plan a rebuilt problem (see :meth:`horizon`): the crossing orders of
         :attr:`ordering` in turn, Step 1, Step 2 and the verifier.
+
+        Parameters
+        ----------
+        horizon
+            The tick's problem.
+        budget_s
+            Wall-clock time this call may take (:meth:`tick` passes what is left of the
+            period). The order improvement and the MILP of last resort get what is left of
+            it once :attr:`STEP2_RESERVE` of the period is kept for Step 2 and the
+            verifier; the first feasible candidate order is always solved and smoothed.
+            ``None``: only their own limits.
 
         Raises
         ------
@@ -267,8 +283,11 @@ class TMS:
             No verified plan (:meth:`tick` then keeps the previous one).
         """
         problem, keys, reference = horizon.problem, horizon.keys, horizon.reference
+        deadline = None
+        if budget_s is not None:
+            deadline = time.perf_counter() + budget_s - self.STEP2_RESERVE * self.period_s
         try:
-            return self._plan_once(problem, keys, reference)
+            return self._plan_once(problem, keys, reference, deadline)
         except SolverError:
             if not any(v.a0_mps2 for v in problem.vehicles):
                 raise
@@ -276,7 +295,7 @@ class TMS:
             # braking hard at low speed): retry from a = 0 (the speed stays continuous).
             calm = Problem(tuple(dataclasses.replace(v, a0_mps2=0.0) for v in problem.vehicles),
                            problem.conflicts, problem.clearance_time_s, problem.geometry)
-            out = self._plan_once(calm, keys, reference)
+            out = self._plan_once(calm, keys, reference, deadline)
             return out.with_(extra={**out.extra, "a0_reset": True})
 
     # ---- internals -------------------------------------------------------------------------
@@ -290,17 +309,17 @@ class TMS:
         return rec
 
     def _zones_for(self, states) -> np.ndarray:
-        key = tuple((st.id, id(st.itinerary)) for st in states)
+        key = tuple((st.id, st.itinerary.key) for st in states)
         if key != self._zone_key:
             its = [st.itinerary for st in states]
             self._zones = (zone_table(its, self.roadmap, self.proximity,
                                       follow_tile_m=self.follow_tile_m)
                            if self.coordinate else np.zeros((0, 6), dtype=int))
             self._zone_key = key
-            self._zone_its = its  # keep the objects alive: the key holds their ids
         return self._zones
 
-    def _plan_once(self, problem: Problem, keys: Sequence, reference) -> Plan:
+    def _plan_once(self, problem: Problem, keys: Sequence, reference,
+                   deadline: float | None) -> Plan:
         model = self._formulation()
         smoothing = {"smoother_options": self.smoother_options}
         fixed = not model.chooses_order
@@ -312,13 +331,17 @@ class TMS:
         if fixed and "diagnose" in model.get_params():
             fast = copy.copy(model).set_params(diagnose=False)
         cascade = self.ordering
-        improver = self._improver(fast) if fixed and problem.n_conflicts else None
+        improver = (self._improver(fast, self._left(deadline))
+                    if fixed and problem.n_conflicts else None)
         # Without conflicts there is only the empty order, tried here when a fixed-order
         # formulation has a reference (the free run below has none).
         if problem.n_conflicts:
             previous = self.active.order if self.active is not None else None
+            found = self._search.take_order()  # a background MILP's, see below
+            if found is not None:
+                previous = {**(previous or {}), **found}
             orders = cascade.candidates(problem, keys, previous,
-                                        held_first=improver is not None)
+                                        held_first=improver is not None or found is not None)
         else:
             orders = [np.empty(0, dtype=int)] if fixed and ref is not None else []
         for order in orders:
@@ -348,7 +371,7 @@ class TMS:
             # No candidate gives a feasible order (e.g. a precedence cycle after a new
             # assignment): let the exact MILP look for one within part of the period.
             kinematic = bool(model.get_params().get("kinematic", False))
-            exact, why = cascade.exact(problem, kinematic=kinematic)
+            exact, why = self._exact(cascade, problem, keys, kinematic, deadline)
             if exact is not None:
                 try:
                     return api.smooth(exact, self.smoother, **self.smoother_options)
@@ -363,16 +386,39 @@ class TMS:
                     vehicles=problem.vehicle_ids)
         return api.plan(problem, model, self.smoother, **smoothing)
 
-    def _improver(self, model: formulations.Formulation):
+    def _exact(self, cascade: OrderCascade, problem: Problem, keys: Sequence,
+               kinematic: bool, deadline: float | None):
+        """The MILP of last resort: in this call without a deadline; with one, in the
+        background (:class:`~traffic_opt.tms.ordering.BackgroundSearch`), waited for only
+        until the deadline. A search still running from an earlier tick is waited for
+        instead of starting another; its order goes to the next tick."""
+        if deadline is None:
+            return cascade.exact(problem, kinematic=kinematic)
+        if not self._search.pending:
+            self._search.start(cascade, problem, keys, kinematic=kinematic)
+        if not self._search.wait(self._left(deadline)):
+            return None, ("it goes on searching in the background, and the next tick tries "
+                          "its order")
+        out = self._search.take_result(problem)
+        if out is None:
+            return None, "an earlier tick's search has just finished; the next tick tries its order"
+        return out
+
+    @staticmethod
+    def _left(deadline: float | None) -> float | None:
+        return None if deadline is None else max(0.0, deadline - time.perf_counter())
+
+    def _improver(self, model: formulations.Formulation, left_s: float | None = None):
         """The formulation that improves a feasible candidate's order within
-        ``order_budget_s``, or ``None`` (no ``improves_order``, or a budget of 0)."""
+        ``order_budget_s`` (and ``left_s``, what is left of the tick), or ``None`` (no
+        ``improves_order``, or a budget of 0)."""
         if not getattr(model, "improves_order", False) or self.order_budget_s == 0:
             return None
         if self.order_budget_s is None or "budget_s" not in model.get_params():
-            return model
+            return model  # its own budget, e.g. a deterministic max_evaluations
+        budget = self.order_budget_s if left_s is None else min(self.order_budget_s, left_s)
         own = model.get_params()["budget_s"]
-        budget = self.order_budget_s if own is None else min(own, self.order_budget_s)
-        return copy.copy(model).set_params(budget_s=budget)
+        return copy.copy(model).set_params(budget_s=budget if own is None else min(own, budget))
 
     def _formulation(self) -> formulations.Formulation:
         """The formulation with its options, built anew for every tick (bad options fail

@@ -5,6 +5,7 @@ encounter, :func:`~traffic_opt.precedence.fcfs_order`, lives with the other orde
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +18,7 @@ from ..precedence import fcfs_order, heuristic_order
 from ..problem import Problem
 from ..schedule import Schedule, Status
 
-__all__ = ["ORDER_RULES", "OrderCascade", "fcfs_order"]
+__all__ = ["MIN_MILP_S", "ORDER_RULES", "BackgroundSearch", "OrderCascade", "fcfs_order"]
 
 
 def _inside(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
@@ -29,6 +30,10 @@ def _inside(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
 
 ORDER_RULES = ("fcfs", "heuristic")  # the values of ``TMS(order_rule=...)``
 
+#: The least time (s) worth giving the MILP of :meth:`OrderCascade.exact`: below it HiGHS
+#: rarely gets past its presolve, and the tick fails fast instead.
+MIN_MILP_S = 0.02
+
 
 @dataclass(frozen=True)
 class OrderCascade:
@@ -37,7 +42,8 @@ class OrderCascade:
     1. First-come-first-served per encounter (:func:`fcfs_order`), with ``rule="fcfs"``;
     2. the previous plan's order on the zones it knew, FCFS on new ones (:meth:`held_order`);
     3. the precedence-graph heuristic (:func:`~traffic_opt.precedence.heuristic_order`);
-    4. as a last resort the exact MILP within ``milp_time_limit_s`` (:meth:`exact`).
+    4. as a last resort the exact MILP within ``milp_time_limit_s``, or less if the tick's
+       deadline is nearer (:meth:`exact`).
 
     :meth:`candidates` yields 1–3, each built only when asked for (the heuristic costs
     milliseconds on thousands of zones), or with ``held_first`` the held order first (a
@@ -122,19 +128,93 @@ class OrderCascade:
         lp = formulations.create("lp", {"kinematic": False, "diagnose": False})
         return lp.solve(problem, order=order).status == Status.OPTIMAL
 
-    def exact(self, problem: Problem, *, kinematic: bool = False
-              ) -> tuple[Schedule | None, str]:
+    def exact(self, problem: Problem, *, kinematic: bool = False,
+              time_limit_s: float | None = None) -> tuple[Schedule | None, str]:
         """The MILP's schedule (it chooses the order), or ``None`` and why there is none.
 
         For when no candidate order is feasible (e.g. a precedence cycle after a new
-        assignment). ``kinematic``: with the ``lp`` kinematic rows.
+        assignment). ``kinematic``: with the ``lp`` kinematic rows. ``time_limit_s`` (what
+        is left of the tick) lowers :attr:`milp_time_limit_s`; below
+        :data:`MIN_MILP_S` the MILP is not started. HiGHS is called directly: through
+        cvxpy, the first call of a process would spend about 0.4 s importing cvxpy alone.
         """
+        limit = self.milp_time_limit_s
+        if time_limit_s is not None:
+            limit = min(limit, time_limit_s)
+        if limit < MIN_MILP_S:
+            return None, f"the tick had {1e3 * max(limit, 0.0):.0f} ms left for it"
         why = "it found none within its time limit"
         try:
             exact = api.solve(problem, "milp", fallback=False, diagnose=False,  # not read
-                              time_limit_s=self.milp_time_limit_s, kinematic=kinematic)
+                              time_limit_s=limit, kinematic=kinematic, backend="direct")
         except InfeasibleError:
             return None, "it proves that none exists"
         except SolverError as exc:
             return None, f"it failed ({exc})"
         return (exact, why) if exact.ok else (None, why)
+
+
+class BackgroundSearch:
+    """The MILP of last resort in a worker thread, so that no tick waits past its period.
+
+    When no candidate order of a tick is feasible, :meth:`start` runs
+    :meth:`OrderCascade.exact` in a thread (HiGHS releases the GIL) and the tick waits for it
+    only as long as its period allows (:meth:`wait`). If the search outlives the tick, the
+    tick fails (the previous plan stays, or the vehicles stay at rest) and the search goes
+    on; the first tick after it has finished takes its crossing order, named by zone keys,
+    as its first candidate (:meth:`take_order`): the order, not the schedule, is carried
+    over, so that tick re-solves it for the vehicles' new states and verifies it as any
+    candidate. One search runs at a time.
+    """
+
+    def __init__(self):
+        self._pool: ThreadPoolExecutor | None = None
+        self._future: Future | None = None
+        self._problem: Problem | None = None
+        self._keys: tuple = ()
+
+    @property
+    def pending(self) -> bool:
+        """A search has been started and its result not yet taken."""
+        return self._future is not None
+
+    def start(self, cascade: OrderCascade, problem: Problem, keys: Sequence, *,
+              kinematic: bool) -> None:
+        """Start :meth:`OrderCascade.exact` on ``problem`` (zones named ``keys``)."""
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tms-milp")
+        self._problem, self._keys = problem, tuple(keys)
+        self._future = self._pool.submit(cascade.exact, problem, kinematic=kinematic)
+
+    def wait(self, timeout_s: float) -> bool:
+        """Wait up to ``timeout_s`` for the pending search; whether it has finished."""
+        if self._future is None:
+            return False
+        try:
+            self._future.result(timeout=max(timeout_s, 0.0))
+        except TimeoutError:
+            return False
+        return True
+
+    def take_result(self, problem: Problem) -> tuple[Schedule | None, str] | None:
+        """The finished search's ``(schedule or None, why)`` if it was started on
+        ``problem`` itself (then it is taken), else ``None``."""
+        if self._future is None or not self._future.done() or self._problem is not problem:
+            return None
+        future, self._future, self._problem = self._future, None, None
+        return future.result()
+
+    def take_order(self) -> dict | None:
+        """The finished search's order, ``{zone key: first vehicle id}``, taken once;
+        ``None`` if none has finished with a schedule."""
+        if self._future is None or not self._future.done():
+            return None
+        future, self._future, self._problem = self._future, None, None
+        schedule = future.result()[0]
+        if schedule is None or schedule.order_first is None:
+            return None
+        ids = schedule.problem.vehicle_ids  # order_first holds vehicle indices
+        return dict(zip(self._keys, (ids[i] for i in schedule.order_first.tolist())))
+
+    def __getstate__(self):  # a TMS is picklable (e.g. to a Dask worker); the search is not
+        return {"_pool": None, "_future": None, "_problem": None, "_keys": ()}
