@@ -178,6 +178,7 @@ LAYERS = {
     7: ("api",),
     8: ("tms", "testing"),
     9: ("sim",),
+    9.5: ("vda5050",),  # between sim and cli: it uses tms/ and sim/, cli uses it
     10: ("cli", "codegen"),
     11: ("traffic_opt", "__main__"),
     12: ("benchmarks",),

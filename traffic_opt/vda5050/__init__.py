@@ -1,0 +1,34 @@
+"""VDA 5050 2.1 master control for the TMS: orders from plans, states back, over MQTT.
+
+VDA 5050 is the JSON-over-MQTT interface between fleet managers and AGVs (order,
+instantActions, state, connection, visualization). This package makes traffic_opt a master
+control: it writes a plan as orders whose *released base* carries the plan's timing
+(:mod:`.orders`), projects the vehicles' states back onto their paths for the TMS
+(:mod:`.state`), and runs the loop over a broker (:mod:`.master`).
+
+Modules: :mod:`.schema` (the vendored 2.1.0 schemas, MIT, and their validators),
+:mod:`.route` (a path as nodes and edges, and the projection back), :mod:`.orders` (order
+messages, release gates), :mod:`.export` (a plan's orders as files), :mod:`.state` (state →
+:class:`~traffic_opt.tms.VehicleState`), :mod:`.master` (the master-control loop).
+See docs/vda5050.md for the mapping, what it loses, and measured figures.
+"""
+
+from .export import plan_orders, write_export
+from .orders import Gate, OrderSettings, order_message, release_gates
+from .route import Route, floor_speed
+from .schema import VERSION, schema, strict_schema, validate
+
+__all__ = [
+    "VERSION",
+    "Gate",
+    "OrderSettings",
+    "Route",
+    "floor_speed",
+    "order_message",
+    "plan_orders",
+    "release_gates",
+    "schema",
+    "strict_schema",
+    "validate",
+    "write_export",
+]
