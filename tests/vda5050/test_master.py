@@ -98,7 +98,7 @@ def fleet(wh):
 @pytest.fixture
 def master(broker, fleet):
     rm, its = fleet
-    m = MasterControl(TMS(rm), its, host=broker.host, port=broker.port)
+    m = MasterControl(TMS(rm), its, host=broker.host, port=broker.port, resend_after_s=0.5)
     m.start()
     assert wait_for(lambda: m.connected)
     yield m

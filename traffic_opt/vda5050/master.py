@@ -66,6 +66,7 @@ class Vehicle:
     last_header: int = -1
     connection: str = ""
     sent: dict | None = None
+    sent_s: float = -np.inf
     cancel_sent: bool = False
     cancelled: bool = False
     orders: int = 0
@@ -92,6 +93,12 @@ class MasterControl:
         <traffic_opt.vda5050.state.StateProjector.hold_reason>`.
     client_id
         The MQTT client id.
+    release_period_s
+        How often :meth:`run` looks at the states to release (a gate opens within this of
+        the state that opens it; the TMS itself ticks every ``tms.period_s``).
+    resend_after_s
+        A vehicle that still reports an older order this long after it was sent gets it
+        again.
     """
 
     def __init__(
@@ -105,11 +112,14 @@ class MasterControl:
         stale_after_s: float = 3.0,
         stop_after_s: float = 5.0,
         client_id: str = "traffic_opt-master",
+        release_period_s: float = 0.1,
+        resend_after_s: float = 1.5,
     ):
         if not itineraries:
             raise ProblemError("no vehicles", "itineraries")
         self.tms, self.settings = tms, settings
         self.host, self.port, self.client_id = host, int(port), client_id
+        self.release_period_s, self.resend_after_s = float(release_period_s), float(resend_after_s)
         self.vehicles: dict[str, Vehicle] = {}
         for serial, it in itineraries.items():
             proj = StateProjector(
@@ -134,11 +144,18 @@ class MasterControl:
         self._client = None
         self._ids = itertools.count()
         self._t0 = time.monotonic()
+        # Arrival times (the loop's clock) of the first plan that had every vehicle.
+        self.planned_arrival_s: dict[str, float] | None = None
         self._stopping = False
 
     def now(self) -> float:
         """The loop's clock: seconds since the master control was made (monotonic)."""
         return time.monotonic() - self._t0
+
+    @property
+    def clock_origin_s(self) -> float:
+        """``time.monotonic()`` at the loop's time 0."""
+        return self._t0
 
     # ---- MQTT --------------------------------------------------------------------------------
 
@@ -252,8 +269,9 @@ class MasterControl:
         """True when every vehicle has reported its last node."""
         return all(v.arrived for v in self.vehicles.values())
 
-    def step(self, now_s: float) -> TickRecord | None:
-        """One period: messages, holds, the TMS tick, zone decisions, releases."""
+    def step(self, now_s: float, *, tick: bool | None = None) -> TickRecord | None:
+        """Messages, holds, the TMS tick (when a period has passed, or ``tick``), zone
+        decisions, releases; returns the tick's record (``None`` without a tick)."""
         self.drain()
         for v in self.vehicles.values():
             r = v.projector.last
@@ -270,7 +288,9 @@ class MasterControl:
             v for v in self.vehicles.values() if not v.arrived and v.projector.last is not None
         ]
         record = None
-        if moving:
+        if tick is None:
+            tick = self.tms.due(now_s)
+        if moving and tick:
             states = [
                 v.projector.vehicle_state(now_s, v.base_end, held=v.hold is not None)
                 for v in moving
@@ -280,6 +300,15 @@ class MasterControl:
             if not record.ok:
                 log.warning("tick at %.1f s failed: %s", now_s, record.message)
             self._take_speeds(states)
+            act = self.tms.active
+            if (
+                self.planned_arrival_s is None
+                and record.ok
+                and act is not None
+                and len(act.ids) == len(self.vehicles)
+            ):
+                arr = act.plan.schedule.arrival_times_s
+                self.planned_arrival_s = {vid: float(a) for vid, a in zip(act.ids, arr)}
         for v in self.vehicles.values():
             self._cancel_if_held(v)
         first = self._decide()
@@ -425,7 +454,7 @@ class MasterControl:
             )
             v.headers["order"] += 1
             v.update_id += 1
-            v.base_end, v.first_node, v.sent = gate, start, msg
+            v.base_end, v.first_node, v.sent, v.sent_s = gate, start, msg, self.now()
             self.publish(v.serial, "order", msg)
             log.info(
                 "vehicle %s: order %s update %d, base to node %d of %d",
@@ -435,10 +464,15 @@ class MasterControl:
                 gate,
                 v.route.n_edges,
             )
-        elif v.sent is not None and (r.order_id != v.order_id or r.order_update_id < v.update_id):
+        elif (
+            v.sent is not None
+            and (r.order_id != v.order_id or r.order_update_id < v.update_id)
+            and r.received_s > v.sent_s + self.resend_after_s
+        ):
             # It has not got the last one (lost while the broker was away): again.
             msg = {**v.sent, **header(self.settings, v.serial, v.headers["order"])}
             v.headers["order"] += 1
+            v.sent_s = self.now()
             self.publish(v.serial, "order", msg)
             log.info(
                 "vehicle %s: order %s update %d sent again (it reports %r update %d)",
@@ -450,9 +484,9 @@ class MasterControl:
             )
 
     def run(self, *, t_max_s: float = 3600.0, stop_when_done: bool = True) -> bool:
-        """Step every period (wall clock) until all vehicles arrived or ``t_max_s``; returns
-        whether all arrived."""
-        period = self.tms.period_s
+        """Step every ``release_period_s`` (the TMS ticks every period) until all vehicles
+        arrived or ``t_max_s`` passed; returns whether all arrived."""
+        period = self.release_period_s
         start = self.now()
         while True:
             now = self.now()
