@@ -167,3 +167,30 @@ def test_a_broker_that_goes_away_and_comes_back(broker, fleet, master, caplog):
         assert "sent again (it reports '' update 0)" in text
     finally:
         script.close()
+
+
+def test_cli_run_without_vehicles_is_incomplete(broker, capsys):
+    from traffic_opt.cli import main
+
+    rc = main(
+        [
+            "vda5050",
+            "run",
+            "--broker",
+            f"{broker.host}:{broker.port}",
+            "--agvs",
+            "2",
+            "--t-max",
+            "1.5",
+        ]
+    )
+    out = capsys.readouterr()
+    assert rc == 5, out
+    assert "incomplete after 1.5 s: agv0, agv1 did not arrive" in out.out
+
+
+def test_cli_run_bad_broker_address(capsys):
+    from traffic_opt.cli import main
+
+    assert main(["vda5050", "run", "--broker", "host:99999"]) == 2
+    assert "--broker" in capsys.readouterr().err

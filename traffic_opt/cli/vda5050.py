@@ -3,7 +3,12 @@ simulated vehicles (see docs/vda5050.md)."""
 
 from __future__ import annotations
 
-from .common import EXIT_INVALID_PLAN, number, output_dir, read_file
+import argparse
+import logging
+import sys
+
+from ..errors import ProblemError
+from .common import EXIT_INCOMPLETE, EXIT_INVALID_PLAN, integer, number, output_dir, read_file
 
 __all__ = ["add_parser", "run"]
 
@@ -35,6 +40,104 @@ def add_parser(sub) -> None:
     )
     _order_options(e)
     e.set_defaults(run=run_export)
+    r = vsub.add_parser(
+        "run",
+        help="the master control: the TMS drives a fleet through an MQTT broker",
+        description="Run the VDA 5050 master control against a broker: subscribe to the "
+        "vehicles' state and connection, run the TMS every period, publish orders "
+        "and order updates gate by gate (and cancelOrder for a vehicle that holds). "
+        "The fleet is a warehouse scenario (the same options start simulated "
+        "vehicles with 'vda5050 vehicles'). Exit 0 when every vehicle arrived, 5 "
+        "when --t-max ran out first.",
+    )
+    _fleet_options(r)
+    r.add_argument(
+        "--period",
+        type=number(0, strict=True),
+        default=1.0,
+        metavar="SECONDS",
+        help="TMS period in s (default 1)",
+    )
+    r.set_defaults(run=run_master)
+
+
+def broker_address(text: str) -> tuple[str, int]:
+    """An argparse type: ``HOST:PORT`` (``HOST`` alone: port 1883)."""
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        host, port = text, "1883"
+    try:
+        p = int(port)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT, got {text!r}") from None
+    if not host or not 0 < p < 65536:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT with a port 1-65535, got {text!r}")
+    return host, p
+
+
+broker_address.__name__ = "broker address"
+
+
+def _fleet_options(p) -> None:
+    p.add_argument(
+        "--broker",
+        type=broker_address,
+        default=("127.0.0.1", 1883),
+        metavar="HOST:PORT",
+        help="the MQTT broker (default 127.0.0.1:1883)",
+    )
+    p.add_argument(
+        "--scenario",
+        choices=("jam", "random"),
+        default="random",
+        help="warehouse scenario of the fleet (default random)",
+    )
+    p.add_argument("--agvs", type=integer(1), default=4, help="vehicles (default 4)")
+    p.add_argument("--seed", type=integer(0), default=0, help="seed of random (default 0)")
+    p.add_argument(
+        "--aisles",
+        type=integer(2),
+        default=None,
+        help="aisles of the warehouse (default: the scenario's)",
+    )
+    p.add_argument(
+        "--t-max",
+        type=number(0, strict=True),
+        default=600.0,
+        metavar="SECONDS",
+        help="stop after this long (default 600)",
+    )
+    p.add_argument(
+        "--manufacturer",
+        default="traffic_opt",
+        help="the vehicles' manufacturer (topic level 3; default traffic_opt)",
+    )
+    p.add_argument(
+        "--interface", default="uagv", help="the topic's interface name (level 1; default uagv)"
+    )
+    p.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        help="log every order and state decision (default: warnings only)",
+    )
+
+
+def fleet_scenario(args):
+    """The scenario and ``{serialNumber: Itinerary}`` of the fleet options."""
+    from ..geometry import make_scenario
+    from ..tms import Itinerary
+    from .common import renamed
+
+    params = {} if args.aisles is None else {"n_aisles": args.aisles}
+    with renamed(n_agvs="--agvs", seed="--seed", kind="--scenario", n_aisles="--aisles"):
+        sc = make_scenario(args.scenario, n_agvs=args.agvs, seed=args.seed, **params)
+    return sc, {vid: Itinerary((p,)) for vid, p in zip(sc.ids, sc.paths)}
+
+
+def _logging(verbose: bool) -> None:
+    logging.basicConfig(stream=sys.stderr, format="%(asctime)s %(name)s: %(message)s")
+    logging.getLogger("traffic_opt.vda5050").setLevel(logging.INFO if verbose else logging.WARNING)
 
 
 def _order_options(p) -> None:
@@ -83,6 +186,49 @@ def _settings(args):
 
 def run(args) -> int:
     return args.run(args)
+
+
+def run_master(args) -> int:
+    from ..tms import TMS
+    from ..vda5050 import OrderSettings
+    from ..vda5050.master import MasterControl
+
+    _logging(args.verbose)
+    sc, its = fleet_scenario(args)
+    try:
+        settings = OrderSettings(manufacturer=args.manufacturer, interface=args.interface)
+    except ProblemError as exc:
+        raise ProblemError(exc.reason, f"--{exc.path}") from None
+    tms = TMS(
+        sc.roadmap,
+        period_s=args.period,
+        footprint_radius_m=sc.footprint_radius_m,
+        a_max_mps2=sc.a_max_mps2,
+        j_max_mps3=sc.j_max_mps3,
+    )
+    host, port = args.broker
+    master = MasterControl(tms, its, host=host, port=port, settings=settings)
+    master.start()
+    print(
+        f"master control for {len(its)} vehicles on {host}:{port} "
+        f"({settings.interface}/v2/{settings.manufacturer}/...)"
+    )
+    try:
+        done = master.run(t_max_s=args.t_max)
+    finally:
+        master.stop()
+    n_orders = sum(1 for t, _ in master.sent if t.endswith("/order"))
+    n_ok = sum(r.ok for r in master.records)
+    print(
+        f"{n_orders} orders and updates sent, {len(master.received)} messages used, "
+        f"{n_ok} of {len(master.records)} ticks planned"
+    )
+    if not done:
+        missing = [v.serial for v in master.vehicles.values() if not v.arrived]
+        print(f"incomplete after {args.t_max:g} s: {', '.join(missing)} did not arrive")
+        return EXIT_INCOMPLETE
+    print("every vehicle arrived")
+    return 0
 
 
 def run_export(args) -> int:
