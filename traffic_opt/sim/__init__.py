@@ -7,7 +7,8 @@
 
 Modules: :mod:`.tasks` (tasks, layout, the nearest-idle assigner), :mod:`.disturbances`
 (seeded slow-downs and stops), :mod:`.monitor` (collisions, deadlocks), :mod:`.simulation`
-(the loop, and the safety argument between ticks), :mod:`.zonelog` (the conflict zones of
+(the loop, and the safety argument between ticks), :mod:`.vehicle` (a physical vehicle
+that follows a plan within a_max/j_max), :mod:`.zonelog` (the conflict zones of
 the plan in force, tick by tick), :mod:`.outputs` (the rounding of the CSV files),
 :mod:`.animation` (GIF).
 """
@@ -24,6 +25,7 @@ from .tasks import (
     mission_layout,
     task_itinerary,
 )
+from .vehicle import PhysicalVehicle, VehicleLimits
 from .zonelog import TickZones
 
 __all__ = [
@@ -35,6 +37,7 @@ __all__ = [
     "MissionLayout",
     "MonitorReport",
     "NearestIdleAssigner",
+    "PhysicalVehicle",
     "SafetyMonitor",
     "SimConfig",
     "SimResult",
@@ -42,6 +45,7 @@ __all__ = [
     "Task",
     "TaskRecord",
     "TickZones",
+    "VehicleLimits",
     "make_tasks",
     "mission_layout",
     "random_disturbances",
