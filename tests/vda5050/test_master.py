@@ -194,3 +194,45 @@ def test_cli_run_bad_broker_address(capsys):
 
     assert main(["vda5050", "run", "--broker", "host:99999"]) == 2
     assert "--broker" in capsys.readouterr().err
+
+
+def test_cli_vehicles_without_master_is_incomplete(broker, capsys):
+    from traffic_opt.cli import main
+
+    rc = main(
+        [
+            "vda5050",
+            "vehicles",
+            "--broker",
+            f"{broker.host}:{broker.port}",
+            "--agvs",
+            "2",
+            "--t-max",
+            "1.5",
+        ]
+    )
+    out = capsys.readouterr()
+    assert rc == 5, out
+    assert "agv0: did not arrive" in out.out and "incomplete after 1.5 s" in out.out
+
+
+@pytest.mark.slow
+def test_cli_master_and_vehicles_complete_a_random_mission(broker, capsys):
+    """The two commands a user runs, against one broker (about 60 s of real time)."""
+    from traffic_opt.cli import main
+
+    where = f"{broker.host}:{broker.port}"
+    rcs = {}
+    master = threading.Thread(
+        target=lambda: rcs.setdefault(
+            "run", main(["vda5050", "run", "--broker", where, "--agvs", "3", "--t-max", "120"])
+        )
+    )
+    master.start()
+    rcs["vehicles"] = main(
+        ["vda5050", "vehicles", "--broker", where, "--agvs", "3", "--t-max", "120"]
+    )
+    master.join(30)
+    out = capsys.readouterr().out
+    assert rcs == {"vehicles": 0, "run": 0}, out
+    assert "every vehicle arrived" in out and "no collision" in out

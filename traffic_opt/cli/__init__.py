@@ -11,7 +11,8 @@ Exit codes
     Done (a plan with limit exceedances, or from a fallback after a solver failure, is still
     a verified plan: the console says so).
 1
-    ``verify``: the plan has safety violations; ``simulate``: the monitor saw a collision.
+    ``verify``: the plan has safety violations; ``simulate``: the monitor saw a collision;
+    ``vda5050 export``: the plan fails verification; ``vda5050 vehicles``: a collision.
 2
     Bad input: an option, an input file or an output path (one line on stderr, naming the
     option or the file and JSON field).
@@ -21,7 +22,8 @@ Exit codes
     The solver failed and no verified fallback schedule could be built.
 5
     ``simulate``: a mission did not complete (its ``--t-max`` ran out, or it was stopped
-    after a deadlock) and no collision was seen.
+    after a deadlock) and no collision was seen; ``vda5050 run``/``vehicles``: a vehicle did
+    not arrive within ``--t-max``.
 """
 
 from __future__ import annotations

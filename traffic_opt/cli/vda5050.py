@@ -59,6 +59,25 @@ def add_parser(sub) -> None:
         help="TMS period in s (default 1)",
     )
     r.set_defaults(run=run_master)
+    s = vsub.add_parser(
+        "vehicles",
+        help="start simulated VDA 5050 vehicles of a warehouse scenario",
+        description="Start one simulated VDA 5050 vehicle (an MQTT client) per vehicle of the "
+        "scenario, at the start of its route: each accepts orders, drives its "
+        "released base with the physical vehicle model (maxSpeed, a_max, j_max), "
+        "publishes state and connection. Run 'vda5050 run' with the same scenario "
+        "options as their master. Exit 0 when all arrived, 1 when the safety "
+        "monitor saw a collision, 5 when --t-max ran out first.",
+    )
+    _fleet_options(s)
+    s.add_argument(
+        "--state-period",
+        type=number(0, strict=True),
+        default=0.5,
+        metavar="SECONDS",
+        help="state message period in s (default 0.5)",
+    )
+    s.set_defaults(run=run_vehicles)
 
 
 def broker_address(text: str) -> tuple[str, int]:
@@ -186,6 +205,73 @@ def _settings(args):
 
 def run(args) -> int:
     return args.run(args)
+
+
+def run_vehicles(args) -> int:
+    import time
+
+    import numpy as np
+
+    from ..sim import SafetyMonitor, VehicleLimits
+    from ..vda5050 import OrderSettings, Route
+    from ..vda5050.vehicle import Fleet, SimulatedVehicle
+
+    _logging(args.verbose)
+    sc, its = fleet_scenario(args)
+    try:
+        settings = OrderSettings(manufacturer=args.manufacturer, interface=args.interface)
+    except ProblemError as exc:
+        raise ProblemError(exc.reason, f"--{exc.path}") from None
+    limits = VehicleLimits(a_max_mps2=sc.a_max_mps2 or 1.0, j_max_mps3=sc.j_max_mps3 or 2.0)
+    vehicles = [
+        SimulatedVehicle(
+            vid,
+            Route.of_itinerary(vid, it),
+            settings=settings,
+            limits=limits,
+            state_period_s=args.state_period,
+        )
+        for vid, it in its.items()
+    ]
+    monitor = SafetyMonitor(sc.footprint_radius_m)
+
+    def watch(t, fleet):
+        monitor.step(
+            t,
+            [v.serial for v in fleet.vehicles],
+            np.array([v.route.point(v.body.s_m) for v in fleet.vehicles]),
+        )
+
+    fleet = Fleet(vehicles, on_step=watch)
+    host, port = args.broker
+    fleet.start(host, port)
+    print(
+        f"{len(vehicles)} simulated vehicles on {host}:{port} "
+        f"({settings.interface}/v2/{settings.manufacturer}/...)"
+    )
+    try:
+        while not fleet.arrived and fleet.t_s < args.t_max and fleet.error is None:
+            time.sleep(0.2)
+    finally:
+        fleet.stop()
+    if fleet.error is not None:
+        raise fleet.error
+    for v in vehicles:
+        when = "did not arrive" if v.arrived_s is None else f"arrived at {v.arrived_s:.1f} s"
+        print(f"{v.serial}: {when}")
+    report = monitor.report()
+    if report.collisions:
+        c = report.collisions[0]
+        print(
+            f"collision: {c.vehicles[0]} and {c.vehicles[1]} at {c.t_start_s:.1f} s "
+            f"({len(report.collisions)} in all)"
+        )
+        return EXIT_INVALID_PLAN
+    print(f"no collision (least footprint distance {report.min_distance_m:.2f} m)")
+    if not fleet.arrived:
+        print(f"incomplete after {args.t_max:g} s")
+        return EXIT_INCOMPLETE
+    return 0
 
 
 def run_master(args) -> int:
