@@ -55,7 +55,7 @@ def check_orders(msgs):
 def test_four_vehicles_through_the_broker(broker, wh):
     rm, seg = wh
     its = {k: Itinerary((seg(*v),)) for k, v in TASKS.items()}
-    master = MasterControl(TMS(rm), its, host=broker.host, port=broker.port)
+    master = MasterControl(TMS(rm), its, host=broker.host, port=broker.port, check_outgoing=True)
     vehicles = [SimulatedVehicle(k, master.vehicles[k].route) for k in its]
     monitor = SafetyMonitor(0.6)
     seen, lock = [], threading.Lock()

@@ -98,7 +98,9 @@ def fleet(wh):
 @pytest.fixture
 def master(broker, fleet):
     rm, its = fleet
-    m = MasterControl(TMS(rm), its, host=broker.host, port=broker.port, resend_after_s=0.5)
+    m = MasterControl(
+        TMS(rm), its, host=broker.host, port=broker.port, resend_after_s=0.5, check_outgoing=True
+    )
     m.start()
     assert wait_for(lambda: m.connected)
     yield m
@@ -236,3 +238,27 @@ def test_cli_master_and_vehicles_complete_a_random_mission(broker, capsys):
     out = capsys.readouterr().out
     assert rcs == {"vehicles": 0, "run": 0}, out
     assert "every vehicle arrived" in out and "no collision" in out
+
+
+def test_a_vehicle_that_drops_off_is_held_by_its_last_will(broker, fleet, master, caplog):
+    """The vehicle's socket dies without a DISCONNECT: the broker publishes its last will
+    (connection CONNECTIONBROKEN), and the master control holds the vehicle."""
+    from traffic_opt.vda5050.vehicle import SimulatedVehicle
+
+    caplog.set_level(logging.INFO, logger="traffic_opt.vda5050")
+    veh = SimulatedVehicle("A", master.vehicles["A"].route)
+    veh.connect(broker.host, broker.port)
+    assert wait_for(lambda: veh._client is not None and veh._client.is_connected())
+    veh.publish_state()
+    assert wait_for(lambda: master.inbox.qsize() >= 2)  # ONLINE and the state
+    master.step(master.now())
+    assert master.vehicles["A"].connection == "ONLINE" and master.vehicles["A"].hold is None
+    client = veh._client
+    client.loop_stop()
+    client.socket().close()  # no DISCONNECT: the broker sends the will
+    veh._client = None
+    assert wait_for(lambda: master.inbox.qsize() >= 1)
+    master.step(master.now())
+    assert master.vehicles["A"].connection == "CONNECTIONBROKEN"
+    assert master.vehicles["A"].hold == "connection CONNECTIONBROKEN"
+    assert "vehicle A: holds (connection CONNECTIONBROKEN)" in caplog.text

@@ -42,7 +42,7 @@ from ..errors import ProblemError
 from ..tms import TMS, Itinerary, TickRecord, zone_table
 from .orders import DEFAULTS, OrderSettings, header, order_message, topic
 from .route import Route
-from .schema import validate
+from .schema import validate, validator
 from .state import StateProjector
 
 __all__ = ["MasterControl", "Vehicle"]
@@ -99,6 +99,11 @@ class MasterControl:
     resend_after_s
         A vehicle that still reports an older order this long after it was sent gets it
         again.
+    check_outgoing
+        Check every message sent against the official schema (the tests do; an order of a
+        140-node route costs about 40 ms with jsonschema, so it is off by default). States
+        received are always checked, their long arrays of node, edge and action states only
+        as arrays of objects (:func:`~traffic_opt.vda5050.schema.light_schema`: 5x faster).
     """
 
     def __init__(
@@ -114,12 +119,16 @@ class MasterControl:
         client_id: str = "traffic_opt-master",
         release_period_s: float = 0.1,
         resend_after_s: float = 1.5,
+        check_outgoing: bool = False,
     ):
         if not itineraries:
             raise ProblemError("no vehicles", "itineraries")
         self.tms, self.settings = tms, settings
         self.host, self.port, self.client_id = host, int(port), client_id
         self.release_period_s, self.resend_after_s = float(release_period_s), float(resend_after_s)
+        self.check_outgoing = bool(check_outgoing)
+        for topic_, light in (("state", True), ("connection", False), ("order", False)):
+            validator(topic_, light=light)  # built now, not on the first message
         self.vehicles: dict[str, Vehicle] = {}
         for serial, it in itineraries.items():
             proj = StateProjector(
@@ -199,8 +208,10 @@ class MasterControl:
         log.warning("lost the broker %s:%d (%s); reconnecting", self.host, self.port, reason)
 
     def publish(self, serial: str, name: str, msg: dict) -> None:
-        """Validate and publish one message (QoS 0, §6.2); kept in :attr:`sent`."""
-        validate(msg, name)
+        """Publish one message (QoS 0, §6.2), checked against the schema if
+        ``check_outgoing``; kept in :attr:`sent`."""
+        if self.check_outgoing:
+            validate(msg, name)
         self.sent.append((self._topic(serial, name), msg))
         if self._client is not None:
             self._client.publish(self._topic(serial, name), json.dumps(msg), qos=0)
@@ -218,7 +229,7 @@ class MasterControl:
             log.warning("malformed JSON on %s: %s; dropped", topic_, exc)
             return False
         try:
-            validate(msg, name)
+            validate(msg, name, light=name == "state")
         except ProblemError as exc:
             log.warning("invalid %s message on %s: %s; dropped", name, topic_, exc)
             return False

@@ -20,7 +20,7 @@ import jsonschema
 
 from ..errors import ProblemError
 
-__all__ = ["TOPICS", "VERSION", "schema", "strict_schema", "validate", "validator"]
+__all__ = ["TOPICS", "VERSION", "light_schema", "schema", "strict_schema", "validate", "validator"]
 
 VERSION = "2.1.0"
 # The topics whose schema is vendored (factsheet is not used by the master control).
@@ -60,21 +60,48 @@ def strict_schema(topic: str) -> dict:
     return out
 
 
+# Arrays whose items the master control does not read; :func:`light_schema` checks only that
+# they are arrays of objects.
+_LIGHT = ("nodeStates", "edgeStates", "actionStates", "loads", "information", "maps")
+
+
 @cache
-def validator(topic: str, *, strict: bool = False) -> jsonschema.protocols.Validator:
-    """A draft 2020-12 validator of ``topic`` (``strict``: of :func:`strict_schema`)."""
-    s = strict_schema(topic) if strict else schema(topic)
+def light_schema(topic: str) -> dict:
+    """The official schema with the items of the long arrays the master control does not read
+    (``nodeStates``, ``edgeStates``, ``actionStates``, ``loads``, ``information``, ``maps``)
+    checked only as objects: everything else as the official one, at a fraction of the cost
+    (a state of a 140-node order: 17 ms with the official schema, see docs/vda5050.md)."""
+    out = copy.deepcopy(schema(topic))
+    for name in _LIGHT:
+        prop = out.get("properties", {}).get(name)
+        if isinstance(prop, dict) and prop.get("type") == "array":
+            prop["items"] = {"type": "object"}
+    return out
+
+
+@cache
+def validator(
+    topic: str, *, strict: bool = False, light: bool = False
+) -> jsonschema.protocols.Validator:
+    """A draft 2020-12 validator of ``topic`` (``strict``: of :func:`strict_schema`;
+    ``light``: of :func:`light_schema`)."""
+    if strict and light:
+        raise ProblemError("a validator is strict or light, not both", "light")
+    s = strict_schema(topic) if strict else light_schema(topic) if light else schema(topic)
     cls = jsonschema.validators.validator_for(s)
     cls.check_schema(s)
     return cls(s, format_checker=cls.FORMAT_CHECKER)
 
 
-def validate(message: Any, topic: str, *, strict: bool = False) -> None:
+def validate(message: Any, topic: str, *, strict: bool = False, light: bool = False) -> None:
     """Check one message; raises :class:`~traffic_opt.errors.ProblemError` naming the field.
 
     The error's path is the JSON path in the message, e.g. ``edges[3].maxSpeed``.
     """
-    err = jsonschema.exceptions.best_match(validator(topic, strict=strict).iter_errors(message))
+    v = validator(topic, strict=strict, light=light)
+    if v.is_valid(message):
+        return
+    err = jsonschema.exceptions.best_match(v.iter_errors(message))
     if err is None:
         return
     path = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in err.absolute_path)

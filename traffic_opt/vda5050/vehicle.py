@@ -40,7 +40,7 @@ from ..sim.vehicle import PhysicalVehicle, VehicleLimits
 from ..trajectory import Trajectory
 from .orders import DEFAULTS, OrderSettings, header, node_id, topic
 from .route import THETA_MAX, Route
-from .schema import validate
+from .schema import validate, validator
 
 __all__ = ["Fleet", "SimulatedVehicle"]
 
@@ -96,6 +96,7 @@ class SimulatedVehicle:
         self.extensions: list[tuple[float, int, int, float]] = []
         self._rest_since: float | None = 0.0
         self._client = None
+        validator("order"), validator("instantActions")  # built now, not on the first order
         self._stand()
 
     # ---- MQTT --------------------------------------------------------------------------------
