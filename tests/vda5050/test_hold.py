@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from tests.vda5050.test_master import state
@@ -97,3 +98,15 @@ def test_no_state_for_too_long_holds_without_cancelling(crossing):
     silent = master.ids[0]
     assert master.vehicles[silent].hold == "no state for 4.0 s"
     assert not [m for t, m in master.sent if t.endswith("/instantActions")]
+
+
+def test_a_vehicle_not_heard_of_keeps_the_zone_at_its_start(crossing):
+    """A zone that B's route starts inside (a row set by hand: A's segments 3-5, B's 0-2):
+    B has sent nothing, so it stands at its start, in the zone; A must stop at node 3."""
+    master, its = crossing
+    a = master.ids.index("A")
+    master.zones = np.array([[a, 1 - a, 3, 5, 0, 2]] if a == 0 else [[0, 1, 0, 2, 3, 5]])
+    feed(master, "A", 0, 0.0, xy=its["A"].point(0.0))
+    master.step(0.0, tick=True)
+    assert base_end(orders(master, "A")[-1]) == 3
+    assert master.vehicles["B"].hold == "no state for ever"

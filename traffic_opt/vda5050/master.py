@@ -11,7 +11,8 @@ The loop (:meth:`MasterControl.step`, every ``period_s``)
    A vehicle that holds (no state, an error, not driving, or its connection lost) is planned
    standing.
 3. Decide every zone: a vehicle that has reported its exit node is done with it; a vehicle
-   whose released base enters the zone keeps it (the base cannot be changed, §6.6.2), even if
+   whose released base enters the zone, or that stands in it (one not heard of yet stands at
+   its start), keeps it (the base cannot be changed, §6.6.2), even if
    the new plan would have the other go first; a held vehicle goes second; otherwise the
    active plan's crossing order decides (else the last decision, else the vehicle nearer to
    the zone).
@@ -384,6 +385,19 @@ class MasterControl:
         r = list(self.vehicles.values())[i].projector.last
         return -1 if r is None else r.last_node
 
+    def _inside(self, i: int, first: int, last: int) -> bool:
+        """Whether vehicle ``i`` stands in the zone of its segments ``first..last``: past the
+        entry node (a vehicle waiting at its gate, the entry node, is outside: the segment
+        before it is not in the zone), or at its start when the zone begins with segment 0
+        (before its first state a vehicle is there)."""
+        v = list(self.vehicles.values())[i]
+        r = v.projector.last
+        s = 0.0 if r is None else r.s_m
+        b = v.route.bounds_m
+        if first == 0 and s <= b[0] + 1e-6:
+            return True
+        return b[first] + 1e-6 < s < b[last + 1] - 1e-6
+
     def _decide(self) -> dict[int, int]:
         """``{zone row: vehicle index that goes first}`` for the zones still to be crossed."""
         act = self.tms.active
@@ -392,7 +406,9 @@ class MasterControl:
         for z, (a, b, fa, la, fb, lb) in enumerate(self.zones.tolist()):
             if self._progress(a) >= la + 1 or self._progress(b) >= lb + 1:
                 continue  # one of them is through: no constraint left
-            lock_a, lock_b = vs[a].base_end > fa, vs[b].base_end > fb
+            # released into it, or standing in it (a vehicle never heard of stands at its start)
+            lock_a = vs[a].base_end > fa or self._inside(a, fa, la)
+            lock_b = vs[b].base_end > fb or self._inside(b, fb, lb)
             if lock_a or lock_b:
                 first = a if lock_a and (not lock_b or self._decided.get(z, a) == a) else b
             elif (vs[a].hold is None) != (vs[b].hold is None):
