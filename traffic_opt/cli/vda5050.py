@@ -58,6 +58,14 @@ def add_parser(sub) -> None:
         metavar="SECONDS",
         help="TMS period in s (default 1)",
     )
+    r.add_argument(
+        "--clearance",
+        type=number(0, strict=False),
+        default=0.0,
+        metavar="SECONDS",
+        help="clearance time of the TMS's problems in s (default 0: the gates keep "
+        "the order; see docs/vda5050.md)",
+    )
     r.set_defaults(run=run_master)
     s = vsub.add_parser(
         "vehicles",
@@ -275,9 +283,9 @@ def run_vehicles(args) -> int:
 
 
 def run_master(args) -> int:
-    from ..tms import TMS
     from ..vda5050 import OrderSettings
     from ..vda5050.master import MasterControl
+    from ..vda5050.planning import ClearanceTMS
 
     _logging(args.verbose)
     sc, its = fleet_scenario(args)
@@ -285,8 +293,9 @@ def run_master(args) -> int:
         settings = OrderSettings(manufacturer=args.manufacturer, interface=args.interface)
     except ProblemError as exc:
         raise ProblemError(exc.reason, f"--{exc.path}") from None
-    tms = TMS(
+    tms = ClearanceTMS(
         sc.roadmap,
+        clearance_time_s=args.clearance,
         period_s=args.period,
         footprint_radius_m=sc.footprint_radius_m,
         a_max_mps2=sc.a_max_mps2,

@@ -11,7 +11,8 @@ Modules: :mod:`.schema` (the vendored 2.1.0 schemas, MIT, and their validators),
 :mod:`.route` (a path as nodes and edges, and the projection back), :mod:`.orders` (order
 messages, release gates), :mod:`.export` (a plan's orders as files), :mod:`.state` (state →
 :class:`~traffic_opt.tms.VehicleState`), :mod:`.master` (the master-control loop),
-:mod:`.vehicle` (simulated vehicles and the fleet runner).
+:mod:`.vehicle` (simulated vehicles and the fleet runner), :mod:`.planning` (the TMS with
+a clearance time).
 See docs/vda5050.md for the mapping, what it loses, and measured figures.
 """
 
