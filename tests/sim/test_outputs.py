@@ -63,8 +63,8 @@ def test_the_mission_row_and_the_position_log_hold_rounded_floats(mission):
         for x in (k.assigned_s, k.picked_s, k.done_s):
             assert x == round(x, 9), k
     assert r.positions
-    for t, _vid, x, y, v, a in r.positions:
-        for value in (t, x, y, v, a):
+    for t, _vid, x, y, v, a, j, lag in r.positions:
+        for value in (t, x, y, v, a, j, lag):
             assert value == round(value, 6)
 
 

@@ -44,10 +44,12 @@ def _occupancy(result, its, zone):
     return {v: (min(x), max(x)) for v, x in out.items()}
 
 
-def _run(rm, its, *, period_s=1.0, hold=True, disturbances=None, coordinate=True):
+def _run(rm, its, *, period_s=1.0, hold=True, disturbances=None, coordinate=True,
+         ideal=False):
     tms = TMS(rm, period_s=period_s, coordinate=coordinate)
     return Simulation.from_itineraries(rm, its, tms=tms, disturbances=disturbances,
-                                       config=SimConfig(hold=hold, trace=True)).run()
+                                       config=SimConfig(hold=hold, trace=True,
+                                                        ideal=ideal)).run()
 
 
 def test_delay_of_the_first_vehicle_keeps_the_crossing_safe(crossing):
@@ -76,10 +78,12 @@ def test_delay_of_the_first_vehicle_keeps_the_crossing_safe(crossing):
 def test_monitor_flags_a_collision_when_the_planner_is_disabled(crossing):
     rm, its = crossing
     stop = Disturbances((Disturbance("B", 5.0, 6.0, 0.0),))  # B stands in the crossing
-    r = _run(rm, its, coordinate=False, disturbances=stop)
+    # ideal vehicles: the physical ones lag behind the plans (A arrives after B has gone)
+    r = _run(rm, its, coordinate=False, disturbances=stop, ideal=True)
     assert r.monitor.collisions
     c = r.monitor.collisions[0]
     assert set(c.vehicles) == {"A", "B"} and c.min_distance_m < 0
+    assert not _run(rm, its, disturbances=stop, ideal=True).monitor.collisions
     assert not _run(rm, its, disturbances=stop).monitor.collisions
 
 
@@ -158,22 +162,24 @@ def test_cli_simulate_writes_the_outputs(tmp_path):
 
 def test_cli_simulate_drivable_keeps_the_driven_acceleration_within_a_max(tmp_path):
     """``--drivable``: the accelerations the vehicles actually drove (the position log, every
-    0.5 s) stay within the TMS's a_max = 1 m/s²; the default TMS drives beyond it."""
+    0.5 s) stay within the TMS's a_max = 1 m/s², even executed ideally; the default TMS's
+    plans, executed ideally (``--ideal``), drive beyond it, and physically within it."""
     import pandas as pd
 
     from traffic_opt.cli import main
 
     peaks = {}
-    for flag in ([], ["--drivable"]):
-        out = tmp_path / ("drivable" if flag else "default")
+    for flag in (["--ideal"], ["--drivable", "--ideal"], []):
+        out = tmp_path / "-".join(flag or ["physical"])
         code = main(["simulate", "--agvs", "2", "--pallets", "2", "--aisles", "3",
                      "--loading-gates", "1", "--seed", "1", "--disturbances", "0",
                      "--out", str(out), *flag])
         assert code == 0
         m = pd.read_csv(out / "missions.csv")
         assert (m.collisions == 0).all() and (m.tasks_done == 2).all()
-        peaks[bool(flag)] = pd.read_csv(out / "positions.csv").a.abs().max()
-    assert peaks[True] <= 1.0 * (1 + 1e-6) < peaks[False]
+        peaks[" ".join(flag)] = pd.read_csv(out / "positions.csv").a.abs().max()
+    assert peaks["--drivable --ideal"] <= 1.0 * (1 + 1e-6) < peaks["--ideal"]
+    assert peaks[""] <= 1.0 + 1e-9
     assert main(["simulate", "--agvs", "1", "--formulation", "qp", "--drivable",
                  "--out", str(tmp_path / "x")]) == 2
 

@@ -59,6 +59,10 @@ def add_parser(sub) -> None:
                          "and TMS(continuation=True) (slower ticks, longer missions; a "
                          "disturbance can still make a vehicle brake harder); takes no other "
                          "--formulation or --smoother")
+    sm.add_argument("--ideal", action="store_true",
+                    help="execute every plan exactly, whatever it asks (the paper's "
+                         "simulation); default: physical vehicles within a_max/j_max, which "
+                         "lag behind a plan that asks for more")
     sm.add_argument("--disturbances", type=number(0, strict=False),
                     default=DEFAULT_DISTURBANCES,
                     help=f"disturbance events per vehicle and minute (default "
@@ -96,7 +100,14 @@ def run(args) -> int:
     from tqdm.auto import tqdm
 
     from ..plotting import plot_mission_times
-    from ..sim import SimConfig, Simulation, make_tasks, mission_layout, random_disturbances
+    from ..sim import (
+        POSITION_COLUMNS,
+        SimConfig,
+        Simulation,
+        make_tasks,
+        mission_layout,
+        random_disturbances,
+    )
     from ..sim.checks import check_gate_spacing
     from ..tms import TMS
 
@@ -116,7 +127,7 @@ def run(args) -> int:
                                 n_loading_gates=args.loading_gates)
         check_gate_spacing(layout, sizes[-1], FOOTPRINT_RADIUS_M)  # before the slow TMS
         tasks = make_tasks(layout, args.pallets, seed=args.seed)
-        config = SimConfig(t_max_s=args.t_max)
+        config = SimConfig(t_max_s=args.t_max, ideal=args.ideal)
 
         def mission(n: int) -> Simulation:
             ids = [f"agv{k}" for k in range(n)]
@@ -130,7 +141,8 @@ def run(args) -> int:
                               progress=True)
 
         largest = mission(sizes[-1])  # the strictest checks, before the first mission runs
-    print(f"simulate: {label}, TMS period {args.period:g} s; {args.pallets} pallets, "
+    execution = "ideal execution (--ideal)" if args.ideal else "physical vehicles"
+    print(f"simulate: {label}, {execution}, TMS period {args.period:g} s; {args.pallets} pallets, "
           f"{args.aisles} aisles, {args.loading_gates} loading gates, seed {args.seed}")
     if args.disturbances > 0:
         default = " (the default)" if args.disturbances == DEFAULT_DISTURBANCES else ""
@@ -142,7 +154,7 @@ def run(args) -> int:
     rows, last, failed = [], None, []
     with open(out / "positions.csv", "w", newline="") as fh:
         pos = csv.writer(fh)
-        pos.writerow(["n_agvs", "t", "vehicle", "x", "y", "v", "a"])
+        pos.writerow(["n_agvs", *POSITION_COLUMNS])
         for n in tqdm(sizes, desc="missions", unit="run", disable=None):
             sim = largest if n == sizes[-1] else mission(n)
             result = sim.run()
@@ -220,7 +232,15 @@ def _mission_lines(result, tms, n_pallets: int, t_max_s: float) -> list[str]:
             [f"in the plans ({result.limits_exceeded_ticks} of {tt.size} ticks)"] *
             over["planned"] + ["when driven"] * over["driven"])
     lines.append(f"          peak planned / driven {', '.join(peaks)}: {held}")
+    lines.append(f"          {result.execution} execution: lag mean {_fmt(s['mean_lag_s'])} s, "
+                 f"max {_fmt(s['max_lag_s'])} s; samples over a_max {_share(s['a_over_share'])}"
+                 f", over j_max {_share(s['j_over_share'])}; {s['within_limits_ticks']} ticks "
+                 f"within the limits, {result.failed_ticks} failed")
     return lines
+
+
+def _share(x: float) -> str:
+    return "-" if math.isnan(x) else f"{100 * x:.1f} %"
 
 
 def _fmt(x: float) -> str:

@@ -9,13 +9,14 @@ Modules: :mod:`.tasks` (tasks, layout, the nearest-idle assigner), :mod:`.distur
 (seeded slow-downs and stops), :mod:`.monitor` (collisions, deadlocks), :mod:`.simulation`
 (the loop, and the safety argument between ticks), :mod:`.vehicle` (a physical vehicle
 that follows a plan within a_max/j_max), :mod:`.zonelog` (the conflict zones of
-the plan in force, tick by tick), :mod:`.outputs` (the rounding of the CSV files),
+the plan in force, tick by tick), :mod:`.results` (what a run returns), :mod:`.clocks`
+(the plan clocks' zone sequencing), :mod:`.outputs` (the rounding of the CSV files),
 :mod:`.animation` (GIF).
 """
 
 from .disturbances import Disturbance, Disturbances, random_disturbances
 from .monitor import Collision, Deadlock, MonitorReport, SafetyMonitor
-from .simulation import SimConfig, SimResult, Simulation, TaskRecord
+from .simulation import POSITION_COLUMNS, SimConfig, SimResult, Simulation, TaskRecord
 from .tasks import (
     IdleVehicle,
     MissionLayout,
@@ -29,6 +30,7 @@ from .vehicle import PhysicalVehicle, VehicleLimits
 from .zonelog import TickZones
 
 __all__ = [
+    "POSITION_COLUMNS",
     "Collision",
     "Deadlock",
     "Disturbance",

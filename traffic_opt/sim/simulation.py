@@ -25,6 +25,27 @@ approaches the limit smoothly, ``ρ_b ≤ max(0, ρ_a + k m)`` with the margin
 limit is applied on top. Constraints form a graph with non-negative weights, so both limits are
 computed exactly by a few relaxation sweeps (Bellman–Ford).
 
+Physical vehicles (the default)
+-------------------------------
+Each vehicle is a :class:`~traffic_opt.sim.vehicle.PhysicalVehicle` with the TMS's ``a_max``
+and ``j_max`` (or :attr:`SimConfig.vehicle`): it stays on its plan's ``s(τ)`` curve with
+``ρ ∈ [0, 1]`` and chooses ``ρ`` so that the driven ``|a| ≤ a_max`` and ``|j| ≤ j_max``,
+slowing its clock before a braking demand it cannot meet. A plan that asks for more makes it
+*lag* (``t − τ > 0``); the next tick plans from its physical ``s``, ``v`` and ``a``. The clocks
+above are its target: a disturbance or a hold gives a target clock, which the vehicle keeps
+when it can (a disturbance is an emergency: it may brake at up to ``a_brake``). A plan within
+the limits is driven exactly, as by the ideal vehicles of ``SimConfig(ideal=True)``, which
+sit at ``s_i(τ_i)`` of their clocks whatever the plan asks.
+
+Why occupancy stays exclusive whatever the lag: every rule above is written in plan time,
+and a physical vehicle is at ``s_b(τ_b)`` of its plan like an ideal one, only with a slower
+clock. ``b`` is in the zone only once ``τ_b ≥ E_b``, and the hold keeps ``τ_b ≤ τ_a + E_b −
+X_a`` while ``τ_a < X_a``, so ``b`` enters only after ``a``'s clock has passed ``X_a``, i.e.
+after ``a`` has left, however far either lags behind real time. Lag delays a vehicle's
+clock, it never moves a vehicle off its plan's path or ahead of its clock. What lag can do is
+make a hold bind while ``b`` moves fast; ``b`` then brakes within its limits (the monitor
+checks the outcome).
+
 The safety monitor (:mod:`~traffic_opt.sim.monitor`) checks all of this independently, from the
 vehicles' positions alone.
 """
@@ -33,20 +54,24 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import ProblemError
-from ..tms import TMS, Itinerary, TickRecord, VehicleState
+from ..tms import TMS, Itinerary, VehicleState
 from .checks import check_config, check_gate_spacing, check_period
+from .clocks import advance_clocks, place_of
 from .disturbances import Disturbances
-from .monitor import MonitorReport, SafetyMonitor
-from .outputs import csv_number, csv_row
+from .monitor import SafetyMonitor
+from .outputs import csv_number
+from .results import POSITION_COLUMNS, SimResult, TaskRecord
 from .tasks import IdleVehicle, MissionLayout, NearestIdleAssigner, Task, task_itinerary
+from .vehicle import PhysicalVehicle, VehicleLimits
 from .zonelog import tick_zones
 
-__all__ = ["SimConfig", "SimResult", "Simulation", "TaskRecord"]
+__all__ = ["POSITION_COLUMNS", "SimConfig", "SimResult", "Simulation", "TaskRecord"]
+
 
 
 @dataclass(frozen=True)
@@ -70,6 +95,12 @@ class SimConfig:
         happens without them).
     trace
         Log ``(t, vehicle, s)`` at every step in :attr:`SimResult.trace`.
+    ideal
+        Execute every plan exactly (the vehicle sits at ``s(τ)`` whatever the plan asks):
+        the simulation of the paper. Default: physical vehicles (see the module notes).
+    vehicle
+        The vehicles' :class:`~traffic_opt.sim.vehicle.VehicleLimits` (default: the TMS's
+        ``a_max``/``j_max``, or 1 m/s² and 2 m/s³ when it has none, and ``a_brake`` 2.5 m/s²).
     """
 
     dt_s: float = 0.1
@@ -80,99 +111,11 @@ class SimConfig:
     abort_after_deadlock_s: float = 60.0
     hold: bool = True
     trace: bool = False
+    ideal: bool = False
+    vehicle: VehicleLimits | None = None
 
     def __post_init__(self):
         check_config(self)
-
-
-@dataclass(frozen=True)
-class TaskRecord:
-    """What happened to one task (times in seconds, ``nan`` when it did not happen)."""
-
-    id: str
-    pickup: str
-    drop: str
-    vehicle: str | None
-    assigned_s: float
-    picked_s: float
-    done_s: float
-
-
-@dataclass(frozen=True, eq=False)
-class SimResult:
-    """The outcome of a run.
-
-    Attributes
-    ----------
-    mission_time_s
-        When the last task was done (fixed itineraries: the last arrival); ``nan`` when the
-        run stopped first.
-    zones
-        The conflict zones of the plan each successful tick put in force
-        (:class:`~traffic_opt.sim.zonelog.TickZones`, in time order; drawn by the animation).
-    planned_peak_a_mps2, planned_peak_j_mps3
-        Peak |a| and |j| of the plans the ticks put in force (over each plan's horizon, as
-        the verifier measured them; ``nan`` when no tick planned a move).
-    driven_peak_a_mps2, driven_peak_j_mps3
-        Peak |a| and |j| the vehicles drove, at every step (``j`` as the change of ``a``
-        over a step): above the planned ones when a disturbance makes a vehicle brake.
-    """
-
-    n_agvs: int
-    mission_time_s: float
-    completed: bool
-    tasks: tuple[TaskRecord, ...] = field(repr=False)  # (a repr of kB: one entry each)
-    monitor: MonitorReport
-    ticks: tuple[TickRecord, ...] = field(repr=False)
-    positions: list = field(repr=False, default_factory=list)
-    events: tuple = field(default=(), repr=False)
-    dwell_times_s: tuple = field(default=(), repr=False)
-    busiest_problem: object = field(default=None, repr=False)
-    trace: list = field(repr=False, default_factory=list)
-    zones: tuple = field(default=(), repr=False)
-    planned_peak_a_mps2: float = math.nan
-    planned_peak_j_mps3: float = math.nan
-    driven_peak_a_mps2: float = math.nan
-    driven_peak_j_mps3: float = math.nan
-
-    @property
-    def tick_times_s(self) -> np.ndarray:
-        return np.array([r.total_s for r in self.ticks if r.n_vehicles])
-
-    @property
-    def failed_ticks(self) -> int:
-        return sum(not r.ok for r in self.ticks)
-
-    @property
-    def limits_exceeded_ticks(self) -> int:
-        """Ticks whose plan exceeds a vehicle's a_max or j_max (status ``limits_exceeded``)."""
-        return sum(r.ok and r.status == "limits_exceeded" for r in self.ticks)
-
-    def summary(self) -> dict:
-        """One ``missions.csv`` row (floats rounded to 6 decimals, see :func:`csv_number`)."""
-        tt = self.tick_times_s
-        return csv_row({
-            "n_agvs": self.n_agvs,
-            "mission_time_s": self.mission_time_s,
-            "collisions": len(self.monitor.collisions),
-            "deadlocks": len(self.monitor.deadlocks),
-            "median_tick_ms": 1e3 * float(np.median(tt)) if tt.size else float("nan"),
-            "max_tick_ms": 1e3 * float(tt.max()) if tt.size else float("nan"),
-            "tasks_done": sum(np.isfinite(k.done_s) for k in self.tasks),
-            "failed_ticks": self.failed_ticks,
-            "min_distance_m": self.monitor.min_distance_m,
-            "limits_exceeded_ticks": self.limits_exceeded_ticks,
-            "planned_peak_a_mps2": self.planned_peak_a_mps2,
-            "planned_peak_j_mps3": self.planned_peak_j_mps3,
-            "driven_peak_a_mps2": self.driven_peak_a_mps2,
-            "driven_peak_j_mps3": self.driven_peak_j_mps3,
-        })
-
-    def positions_frame(self):
-        """The position log as a DataFrame: t, vehicle, x, y, v, a."""
-        import pandas as pd
-
-        return pd.DataFrame(self.positions, columns=["t", "vehicle", "x", "y", "v", "a"])
 
 
 class _Agv:
@@ -185,8 +128,10 @@ class _Agv:
         "home",
         "id",
         "itin",
+        "j",
         "mode",
         "park_xy",
+        "phys",
         "pick",
         "pidx",
         "rho",
@@ -200,7 +145,7 @@ class _Agv:
     def __init__(self, vid: str, home: str | None, park_xy: np.ndarray):
         self.id, self.home, self.park_xy = vid, home, np.asarray(park_xy, dtype=float)
         self.itin: Itinerary | None = None
-        self.s = self.v = self.a = 0.0
+        self.s = self.v = self.a = self.j = 0.0
         self.tau = 0.0
         self.rho = 1.0
         self.task: str | None = None
@@ -209,6 +154,7 @@ class _Agv:
         self.dwell_enter: dict[int, float] = {}
         self.pidx = -1
         self.saved = None
+        self.phys: PhysicalVehicle | None = None
 
     def xy(self) -> np.ndarray:
         return self.park_xy if self.itin is None else self.itin.point(self.s)
@@ -308,6 +254,10 @@ class Simulation:
         self._trace: list = []
         self._zones: list = []
         self._peaks = np.full(4, -np.inf)  # planned |a|, |j|; driven |a|, |j|
+        self._counts = np.zeros(4)  # vehicle-steps in a plan, |a| over, |j| over, sum of lag
+        self._max_lag = 0.0
+        tms = self.tms
+        self._limits = cfg.vehicle or VehicleLimits(tms.a_max_mps2 or 1.0, tms.j_max_mps3 or 2.0)
         bar = None
         if self.progress:
             from tqdm.auto import tqdm
@@ -352,7 +302,14 @@ class Simulation:
                          self.monitor.report(), tuple(self.tms.records), self.positions,
                          tuple(self.events), tuple(self.dwells), self._busiest,
                          self._trace, tuple(self._zones),
-                         *(float(x) if x >= 0 else math.nan for x in self._peaks))
+                         *(float(x) if x >= 0 else math.nan for x in self._peaks),
+                         "ideal" if cfg.ideal else "physical", *self._shares())
+
+    def _shares(self) -> tuple:
+        n, a_over, j_over, lag = self._counts
+        if n == 0:
+            return math.nan, math.nan, math.nan, math.nan
+        return a_over / n, j_over / n, lag / n, self._max_lag
 
     def _pending(self) -> bool:
         if self._fixed:
@@ -367,8 +324,10 @@ class Simulation:
     def _record(self, t: float) -> None:
         for a in self.agvs:
             x, y = a.xy()
+            lag = t - a.tau if a.pidx >= 0 else 0.0
             self.positions.append((csv_number(t), a.id, csv_number(x), csv_number(y),
-                                   csv_number(a.v), csv_number(a.a)))
+                                   csv_number(a.v), csv_number(a.a), csv_number(a.j),
+                                   csv_number(max(lag, 0.0))))
 
     # ---- ticks -----------------------------------------------------------------------------
 
@@ -380,7 +339,7 @@ class Simulation:
             elif a.mode == "returning":
                 _, lane, u, length = self._lane_of(a)
                 end = self.roadmap.nodes[int(self.roadmap.lane_ends[lane, 1])].id
-                out.append(IdleVehicle(a.id, _place(self.roadmap, end), length - u))
+                out.append(IdleVehicle(a.id, place_of(self.roadmap, end), length - u))
         return out
 
     def _lane_of(self, a: _Agv):
@@ -436,6 +395,11 @@ class Simulation:
             for a in self.agvs:
                 a.pidx = index.get(a.id, -1)
                 a.tau = t
+                if a.pidx >= 0 and not self.config.ideal:
+                    a.phys = PhysicalVehicle(self._limits, s_m=a.s, v_mps=max(a.v, 0.0),
+                                             a_mps2=a.a, t_s=t)
+                    a.phys.set_plan(active.plan.trajectories[a.pidx],
+                                    s0_m=float(active.s0_m[a.pidx]), tau_s=t)
             if active is not None and (self._busiest is None or active.plan.problem.n_conflicts
                                        > self._busiest.n_conflicts):
                 self._busiest = active.plan.problem
@@ -482,10 +446,14 @@ class Simulation:
                 tau[a.pidx] = a.tau
                 free[a.pidx] = free_all[k]
         prec = active.precedence if self.config.hold else np.zeros((0, 2), dtype=int)
-        tau_new = _advance(tau, free, dt, prec, active.exit_first_s,
-                           active.entry_second_s, self.config.coupling_gain_1ps)
+        tau_new = advance_clocks(tau, free, dt, prec, active.exit_first_s,
+                                 active.entry_second_s, self.config.coupling_gain_1ps)
+        lim = self._limits
         for a in planned:
             i = a.pidx
+            if not self.config.ideal:
+                self._drive(a, float(tau_new[i]), bool(free[i] < 1.0), dt, t)
+                continue
             traj = active.plan.trajectories[i]
             rho = (tau_new[i] - a.tau) / dt
             s_new = float(active.s0_m[i] + traj(tau_new[i]))
@@ -493,14 +461,32 @@ class Simulation:
             v = rho * vp
             self._moved += abs(s_new - a.s)
             acc = rho * rho * ap + (rho - a.rho) / dt * vp
-            self._peaks[2] = max(self._peaks[2], abs(acc))
-            self._peaks[3] = max(self._peaks[3], abs(acc - a.a) / dt)
+            a.j = (acc - a.a) / dt
+            self._count(abs(acc), abs(a.j), t + dt - float(tau_new[i]), lim)
             a.a = acc
             a.v, a.s, a.tau, a.rho = max(v, 0.0), s_new, float(tau_new[i]), rho
             self._events(a, round(t + dt, 9))
         for a in self.agvs:
             if a.pidx < 0:
-                a.v = a.a = 0.0
+                a.v = a.a = a.j = 0.0
+
+    def _drive(self, a: _Agv, tau_target: float, emergency: bool, dt: float, t: float) -> None:
+        """One step of a physical vehicle towards its target clock."""
+        veh = a.phys
+        s_old = a.s
+        veh.step(dt, tau_target_s=tau_target if tau_target < veh.tau_s + dt - 1e-12 else None,
+                 emergency=emergency)
+        a.s, a.v, a.a, a.j, a.tau = veh.s_m, veh.v_mps, veh.a_mps2, veh.j_mps3, veh.tau_s
+        self._moved += abs(a.s - s_old)
+        self._count(veh.peak_a_mps2, veh.peak_j_mps3, veh.lag_s, self._limits)
+        self._events(a, round(t + dt, 9))
+
+    def _count(self, a_abs: float, j_abs: float, lag: float, lim: VehicleLimits) -> None:
+        self._peaks[2] = max(self._peaks[2], a_abs)
+        self._peaks[3] = max(self._peaks[3], j_abs)
+        self._counts += (1.0, a_abs > lim.a_max_mps2 + 1e-9, j_abs > lim.j_max_mps3 + 1e-9,
+                         max(lag, 0.0))
+        self._max_lag = max(self._max_lag, lag)
 
     def _events(self, a: _Agv, t: float) -> None:
         it = a.itin
@@ -524,39 +510,3 @@ class Simulation:
             a.itin, a.mode, a.pidx, a.v, a.a = None, "home", -1, 0.0, 0.0
             a.dwell_enter = {}
             self.events.append((t, a.id, "arrived", None))
-
-
-def _place(roadmap, node: str) -> str:
-    for name, nodes in roadmap.locations.items():
-        if node in nodes:
-            return name
-    return node
-
-
-def _advance(tau, free, dt, prec, exit_first, entry_second, gain):
-    """One step of the plan clocks under the zone-sequencing limits (see the module notes)."""
-    if prec.size == 0:
-        return tau + free * dt
-    f, g = prec[:, 0], prec[:, 1]
-    gap = entry_second - exit_first
-    on = tau[f] < exit_first  # a has not left the zone yet
-    f, g, gap = f[on], g[on], gap[on]
-    if f.size == 0:
-        return tau + free * dt
-    rho = free.copy()
-    margin = tau[f] + gap - tau[g]
-    for _ in range(tau.size):
-        lim = np.maximum(0.0, rho[f] + gain * margin)
-        new = rho.copy()
-        np.minimum.at(new, g, lim)
-        if np.array_equal(new, rho):
-            break
-        rho = new
-    out = tau + rho * dt
-    for _ in range(tau.size):
-        new = out.copy()
-        np.minimum.at(new, g, out[f] + gap)
-        if np.array_equal(new, out):
-            break
-        out = new
-    return np.maximum(out, tau)

@@ -1,0 +1,47 @@
+"""The plan clocks under the local controllers' zone-sequencing limits (see
+:mod:`traffic_opt.sim.simulation` for the argument), and a roadmap helper of the loop."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["advance_clocks", "place_of"]
+
+
+def place_of(roadmap, node: str) -> str:
+    """The named location (gate, home, ...) a node belongs to, else the node itself."""
+    for name, nodes in roadmap.locations.items():
+        if node in nodes:
+            return name
+    return node
+
+
+def advance_clocks(tau, free, dt, prec, exit_first, entry_second, gain):
+    """One step of the plan clocks ``tau`` with free rates ``free`` under the zone-sequencing
+    rows ``prec`` (first, second) with plan times ``exit_first`` and ``entry_second``: the
+    smooth approach of gain ``gain`` and the hard limit, by relaxation sweeps."""
+    if prec.size == 0:
+        return tau + free * dt
+    f, g = prec[:, 0], prec[:, 1]
+    gap = entry_second - exit_first
+    on = tau[f] < exit_first  # a has not left the zone yet
+    f, g, gap = f[on], g[on], gap[on]
+    if f.size == 0:
+        return tau + free * dt
+    rho = free.copy()
+    margin = tau[f] + gap - tau[g]
+    for _ in range(tau.size):
+        lim = np.maximum(0.0, rho[f] + gain * margin)
+        new = rho.copy()
+        np.minimum.at(new, g, lim)
+        if np.array_equal(new, rho):
+            break
+        rho = new
+    out = tau + rho * dt
+    for _ in range(tau.size):
+        new = out.copy()
+        np.minimum.at(new, g, out[f] + gap)
+        if np.array_equal(new, out):
+            break
+        out = new
+    return np.maximum(out, tau)
