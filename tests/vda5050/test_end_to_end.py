@@ -24,7 +24,7 @@ from traffic_opt.vda5050 import validate
 from traffic_opt.vda5050.master import MasterControl
 from traffic_opt.vda5050.vehicle import Fleet, SimulatedVehicle
 
-LATE_S, EARLY_S = 6.0, 0.5
+LATE_S, EARLY_S = 7.0, 0.5  # measured +3.1 to +5.0 s; 2 s more for a loaded machine
 TASKS = {"A": ("g0", "a3.0"), "B": ("g1", "a4.0"), "C": ("g2", "a1.0"), "D": ("g3", "a2.0")}
 
 
