@@ -7,14 +7,16 @@
 
 Modules: :mod:`.tasks` (tasks, layout, the nearest-idle assigner), :mod:`.disturbances`
 (seeded slow-downs and stops), :mod:`.monitor` (collisions, deadlocks), :mod:`.simulation`
-(the loop, and the safety argument between ticks), :mod:`.zonelog` (the conflict zones of
-the plan in force, tick by tick), :mod:`.outputs` (the rounding of the CSV files),
+(the loop, and the safety argument between ticks), :mod:`.vehicle` (a physical vehicle
+that follows a plan within a_max/j_max), :mod:`.zonelog` (the conflict zones of
+the plan in force, tick by tick), :mod:`.results` (what a run returns), :mod:`.clocks`
+(the plan clocks' zone sequencing), :mod:`.outputs` (the rounding of the CSV files),
 :mod:`.animation` (GIF).
 """
 
 from .disturbances import Disturbance, Disturbances, random_disturbances
 from .monitor import Collision, Deadlock, MonitorReport, SafetyMonitor
-from .simulation import SimConfig, SimResult, Simulation, TaskRecord
+from .simulation import POSITION_COLUMNS, SimConfig, SimResult, Simulation, TaskRecord
 from .tasks import (
     IdleVehicle,
     MissionLayout,
@@ -24,9 +26,11 @@ from .tasks import (
     mission_layout,
     task_itinerary,
 )
+from .vehicle import PhysicalVehicle, VehicleLimits
 from .zonelog import TickZones
 
 __all__ = [
+    "POSITION_COLUMNS",
     "Collision",
     "Deadlock",
     "Disturbance",
@@ -35,6 +39,7 @@ __all__ = [
     "MissionLayout",
     "MonitorReport",
     "NearestIdleAssigner",
+    "PhysicalVehicle",
     "SafetyMonitor",
     "SimConfig",
     "SimResult",
@@ -42,6 +47,7 @@ __all__ = [
     "Task",
     "TaskRecord",
     "TickZones",
+    "VehicleLimits",
     "make_tasks",
     "mission_layout",
     "random_disturbances",
