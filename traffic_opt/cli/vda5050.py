@@ -285,7 +285,7 @@ def run_vehicles(args) -> int:
 def run_master(args) -> int:
     from ..vda5050 import OrderSettings
     from ..vda5050.master import MasterControl
-    from ..vda5050.planning import ClearanceTMS
+    from ..tms import TMS
 
     _logging(args.verbose)
     sc, its = fleet_scenario(args)
@@ -293,7 +293,7 @@ def run_master(args) -> int:
         settings = OrderSettings(manufacturer=args.manufacturer, interface=args.interface)
     except ProblemError as exc:
         raise ProblemError(exc.reason, f"--{exc.path}") from None
-    tms = ClearanceTMS(
+    tms = TMS(
         sc.roadmap,
         clearance_time_s=args.clearance,
         period_s=args.period,

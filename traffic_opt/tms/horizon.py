@@ -76,6 +76,9 @@ class HorizonBuilder:
     continuation, continuation_weight, commit_s
         The previous plan's continuation as the reference, its tie-break weight, and how far
         ahead its entry times are fixed.
+    clearance_time_s
+        The problems' ``clearance_time_s``: the least time between one vehicle leaving a
+        zone and the next entering it.
     """
 
     a_plan_mps2: float = 0.5
@@ -87,6 +90,7 @@ class HorizonBuilder:
     continuation: bool = False
     continuation_weight: float = 1e-3
     commit_s: float = 0.0
+    clearance_time_s: float = 0.0
 
     def build(self, t_s: float, states: Sequence[VehicleState], zones: np.ndarray,
               active: ActivePlan | None = None) -> Horizon:
@@ -149,7 +153,7 @@ class HorizonBuilder:
             vehicles = [v if r is None else dataclasses.replace(
                 v, v_min_mps=np.minimum(v.v_min_mps, 1.0 / r[0]),
                 v_max_mps=np.maximum(v.v_max_mps, 1.0 / r[0])) for v, r in zip(vehicles, refs)]
-        problem = Problem(tuple(vehicles), tuple(conflicts), 0.0, geometry)
+        problem = Problem(tuple(vehicles), tuple(conflicts), self.clearance_time_s, geometry)
         reference = None
         if refs is not None and any(r is not None for r in refs):
             x_ref = np.concatenate([np.full(v.n_segments, np.nan) if r is None else r[0]

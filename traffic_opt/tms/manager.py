@@ -93,6 +93,11 @@ class TMS:
         deterministic ``max_evaluations``, not cut short by the period); ``0`` turns the
         improvement off (the cascade's first feasible order, as before issue 22). A budget
         is also cut to what is left of the period (see :meth:`plan`).
+    clearance_time_s
+        Least time between one vehicle leaving a zone and the next entering it, in every
+        tick's problem (0: the paper's). The VDA 5050 master control plans with 2 s, its
+        allowance for the state and the order update that release the zone (see
+        docs/vda5050.md).
 
     Notes
     -----
@@ -121,7 +126,8 @@ class TMS:
                  a_plan_mps2: float = 0.5, order_rule: str = "fcfs", max_wait_s: float = 600.0,
                  plane_check: bool = True, coordinate: bool = True,
                  continuation: bool = False, continuation_weight: float = 1e-3,
-                 commit_s: float = 0.0, order_budget_s: float | str | None = "auto"):
+                 commit_s: float = 0.0, order_budget_s: float | str | None = "auto",
+                 clearance_time_s: float = 0.0):
         rm = getattr(roadmap, "roadmap", roadmap)
         if not isinstance(rm, Roadmap):
             raise ProblemError(f"expected a Roadmap, got {type(roadmap).__name__}", "roadmap")
@@ -161,6 +167,11 @@ class TMS:
             raise ProblemError(f"must be 'auto', None or finite and >= 0, got "
                                f"{order_budget_s!r}", "order_budget_s")
         self.order_budget_s = order_budget_s
+        if not (isinstance(clearance_time_s, (int, float)) and math.isfinite(clearance_time_s)
+                and clearance_time_s >= 0):
+            raise ProblemError(f"must be finite and >= 0, got {clearance_time_s!r}",
+                               "clearance_time_s")
+        self.clearance_time_s = float(clearance_time_s)
         self.active: ActivePlan | None = None
         self.records: list[TickRecord] = []
         self._zone_key: tuple = ()
@@ -213,7 +224,8 @@ class TMS:
             j_max_mps3=self.j_max_mps3, max_wait_s=self.max_wait_s,
             footprint_radius_m=self.footprint_radius_m,
             plane_check=self.coordinate and self.plane_check, continuation=self.continuation,
-            continuation_weight=self.continuation_weight, commit_s=self.commit_s)
+            continuation_weight=self.continuation_weight, commit_s=self.commit_s,
+            clearance_time_s=self.clearance_time_s)
 
     def horizon(self, t_s: float, states: Sequence[VehicleState]) -> Horizon:
         """The problem a tick at ``t_s`` plans for ``states`` (moving vehicles), rebuilt

@@ -11,8 +11,8 @@ Modules: :mod:`.schema` (the vendored 2.1.0 schemas, MIT, and their validators),
 :mod:`.route` (a path as nodes and edges, and the projection back), :mod:`.orders` (order
 messages, release gates), :mod:`.export` (a plan's orders as files), :mod:`.state` (state →
 :class:`~traffic_opt.tms.VehicleState`), :mod:`.master` (the master-control loop),
-:mod:`.vehicle` (simulated vehicles and the fleet runner), :mod:`.planning` (the TMS with
-a clearance time).
+:mod:`.vehicle` (simulated vehicles and the fleet runner). The master's TMS is a plain
+:class:`~traffic_opt.tms.TMS`; its ``clearance_time_s`` is the release allowance.
 See docs/vda5050.md for the mapping, what it loses, and measured figures.
 """
 

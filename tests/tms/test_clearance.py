@@ -1,5 +1,5 @@
-"""The master control's TMS with a clearance time: every zone's second vehicle enters at
-least ``clearance_time_s`` after the first has left (the definition, read off the plan)."""
+"""The TMS with a clearance time (the VDA 5050 master's release allowance): every zone's second
+vehicle enters at least ``clearance_time_s`` after the first has left (read off the plan)."""
 
 from __future__ import annotations
 
@@ -8,14 +8,13 @@ import pytest
 
 from traffic_opt.errors import ProblemError
 from traffic_opt.tms import TMS, Itinerary, VehicleState
-from traffic_opt.vda5050.planning import ClearanceTMS
 
 
 @pytest.mark.parametrize("clearance", [0.0, 2.0])
 def test_ticks_keep_the_clearance(wh, clearance):
     rm, seg = wh
     its = {"A": Itinerary((seg("g0", "a3.0"),)), "B": Itinerary((seg("g1", "a4.0"),))}
-    tms = ClearanceTMS(rm, clearance_time_s=clearance)
+    tms = TMS(rm, clearance_time_s=clearance)
     rec = tms.tick(0.0, [VehicleState(k, it, 0.0) for k, it in its.items()])
     assert rec.ok, rec.message
     act = tms.active
@@ -31,4 +30,4 @@ def test_ticks_keep_the_clearance(wh, clearance):
 
 def test_bad_clearance(wh):
     with pytest.raises(ProblemError, match="clearance_time_s"):
-        ClearanceTMS(wh[0], clearance_time_s=-1.0)
+        TMS(wh[0], clearance_time_s=-1.0)
