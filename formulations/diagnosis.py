@@ -41,7 +41,8 @@ def _feasible(a, b, lo, hi, keep: np.ndarray, backend: str) -> bool:
 
 
 def conflict_iis(problem: Problem, order_first: np.ndarray, backend: str = "direct") -> list[int]:
-    """Indices of a minimal set of conflicts whose ordered constraints are infeasible.
+    """Indices of a minimal set of pairwise conflicts whose ordered constraints are
+    infeasible (one row per pair, so that the set names the crossings themselves).
 
     Returns an empty list when the LP for this order is feasible.
     """
@@ -66,7 +67,7 @@ def infeasibility_error(problem: Problem, order_first: np.ndarray, iis: list[int
         a, b = problem.conflict_vehicles[c]
         first = int(order_first[c])
         second = int(b if first == a else a)
-        parts.append(f"zone {c}: {ids[first]!r} before {ids[second]!r}")
+        parts.append(f"zone {problem.pair_zone[c]}: {ids[first]!r} before {ids[second]!r}")
         vehicles += [ids[first], ids[second]]
     return InfeasibleError(
         "no schedule honours these crossings within the speed limits (a minimal infeasible "

@@ -30,7 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from traffic_opt.errors import ProblemError
-from traffic_opt.precedence import fcfs_order, heuristic_order
+from traffic_opt.precedence import fcfs_order, heuristic_order, zone_sequences
 from traffic_opt.problem import Problem
 from traffic_opt.schedule import Schedule, Status
 from traffic_opt.verification import verify
@@ -65,8 +65,15 @@ def order_lp(
     reference: np.ndarray | None = None,
     fixed: np.ndarray | None = None,
     reference_weight: float = 0.0,
+    all_pairs: bool = False,
 ) -> LinearProgram:
     """The stage-1 LP for a fixed order (shared with the polish step of ``qp``/``nlp``).
+
+    The order rows are those between *consecutive* occupancies of every zone whose order is
+    a sequence (:func:`traffic_opt.precedence.zone_sequences`: a zone of k occupancies needs
+    at most k − 1 rows, the other pairs follow by transitivity), and all pairs of any other
+    zone; ``all_pairs=True`` writes one row per pairwise conflict (the same feasible set and
+    optimum, for the exactness tests).
 
     With ``kinematic`` the rows of :func:`formulations.kinematic_rows.kinematic_constraints` are
     added (vehicles without their own ``a_max`` use ``a_max_mps2``).
@@ -85,7 +92,8 @@ def order_lp(
       spread over the segments before a zone in many equally fast ways) towards the plan
       being executed, so that the schedule does not jump from tick to tick.
     """
-    a, b = order_constraints(problem, order_first)
+    pairs = None if all_pairs else zone_sequences(problem, order_first).links
+    a, b = order_constraints(problem, order_first, pairs=pairs)
     n_order = b.size
     if kinematic:
         ak, bk = kinematic_constraints(problem, a_max_mps2)

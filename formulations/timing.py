@@ -88,20 +88,24 @@ def first_side(problem: Problem, order_first: np.ndarray) -> np.ndarray:
 
 
 def order_constraints(
-    problem: Problem, order_first: np.ndarray, margin_s: float = SAFETY_MARGIN_S
+    problem: Problem, order_first: np.ndarray, margin_s: float = SAFETY_MARGIN_S,
+    pairs: np.ndarray | None = None,
 ) -> tuple[sp.csr_matrix, np.ndarray]:
     """``A x ≤ b``: in every conflict the first vehicle leaves before the second enters.
 
-    exit_first + clearance + margin ≤ entry_second, one row per conflict.
+    exit_first + clearance + margin ≤ entry_second, one row per pairwise conflict, or per
+    pairwise conflict of ``pairs`` (indices, in that order) when given: e.g. the consecutive
+    links of :func:`traffic_opt.precedence.zone_sequences`, which imply the others.
     """
     side = first_side(problem, order_first)
-    C = problem.n_conflicts
+    c = np.arange(problem.n_conflicts) if pairs is None else np.asarray(pairs, dtype=int)
+    C = c.size
     if C == 0:
         return sp.csr_matrix((0, problem.n_segments)), np.zeros(0)
-    # Row c is +ℓ on the first vehicle's segments before its exit and −ℓ on the second's
+    side = side[c]
+    # Row r is +ℓ on the first vehicle's segments before its exit and −ℓ on the second's
     # before its entry: both prefixes written straight into one CSR matrix (no stacking and
     # row selection, which dominated the build on thousands of zones).
-    c = np.arange(C)
     veh = problem.conflict_vehicles
     seg = problem.conflict_segments
     vf, vs = veh[c, side], veh[c, 1 - side]

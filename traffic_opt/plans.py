@@ -375,7 +375,8 @@ def _order(doc: Mapping, problem: Problem) -> list[int] | None:
                            f"{_count(len(order), 'zone')}, the problem has "
                            f"{_count(problem.n_conflicts, 'conflict')}", "order")
     first, known = [], set(problem.vehicle_ids)
-    for c, (od, conflict) in enumerate(zip(order, problem.conflicts)):
+    ids = problem.vehicle_ids
+    for c, od in enumerate(order):
         path = f"order[{c}]"
         if not isinstance(od, dict):
             raise ProblemError(f"expected an object, got {type(od).__name__}", path)
@@ -389,10 +390,12 @@ def _order(doc: Mapping, problem: Problem) -> list[int] | None:
         vid = field_of(od, "first", path, "str")
         if vid not in known:
             raise ProblemError(f"unknown vehicle id {vid!r}", f"{path}.first")
-        if vid not in conflict.vehicles:
-            a, b = conflict.vehicles
-            raise ProblemError(f"vehicle {vid!r} is not in conflict {c} (between {a!r} and "
-                               f"{b!r})", f"{path}.first")
+        a, b = (ids[i] for i in problem.conflict_vehicles[c])
+        if vid not in (a, b):
+            zone = int(problem.pair_zone[c])
+            where = "" if zone == c else f" (a pair of zone {zone})"
+            raise ProblemError(f"vehicle {vid!r} is not in conflict {c}{where} (between "
+                               f"{a!r} and {b!r})", f"{path}.first")
         first.append(problem.vehicle_index(vid))
     return first
 

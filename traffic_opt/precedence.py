@@ -12,13 +12,15 @@ O(1) and each new edge O(V²) vectorised.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .errors import InfeasibleError
 from .problem import Problem
 
-__all__ = ["constructive_speeds", "encounters", "fcfs_order", "heuristic_order",
-           "vehicle_order_graph"]
+__all__ = ["ZoneSequences", "constructive_speeds", "encounters", "fcfs_order",
+           "heuristic_order", "vehicle_order_graph", "zone_sequences"]
 
 
 def heuristic_order(problem: Problem) -> np.ndarray:
@@ -61,7 +63,8 @@ def heuristic_order(problem: Problem) -> np.ndarray:
         c = int(both[0])
         a, b = (problem.vehicle_ids[i] for i in veh[c])
         raise InfeasibleError(
-            f"vehicles {a!r} and {b!r} both start inside zone {c} (conflict {c}); "
+            f"vehicles {a!r} and {b!r} both start inside zone {problem.pair_zone[c]} "
+            f"(conflict {c}); "
             "the initial state is not conflict free",
             vehicles=(a, b),
             conflicts=(c,),
@@ -97,6 +100,85 @@ def heuristic_order(problem: Problem) -> np.ndarray:
             desc[lose] = True
             reach |= np.logical_and.outer(anc, desc)
     return first
+
+
+@dataclass(frozen=True)
+class ZoneSequences:
+    """The crossing order of every zone as a sequence of its occupancies.
+
+    Attributes
+    ----------
+    occupancies
+        ``(O,)`` occupancy indices (into ``problem.occupancy_*``), zone by zone (the zones'
+        slices are ``problem.zone_offsets``), each zone's in crossing order; a zone whose
+        order is not a sequence keeps its occupancies in the problem's order.
+    linear
+        ``(Z,)`` whether the pairwise order of the zone is a sequence: a linear order of its
+        occupancies in which a vehicle's own occupancies follow its path.
+    links
+        Pairwise-conflict indices of the consecutive occupancies of different vehicles in
+        every linear zone, and of all pairs of every other zone: the rows a fixed-order LP
+        needs (the other pairs of a linear zone follow by transitivity).
+    """
+
+    occupancies: np.ndarray
+    linear: np.ndarray
+    links: np.ndarray
+
+
+def zone_sequences(problem: Problem, order_first: np.ndarray) -> ZoneSequences:
+    """The sequence of every zone under a pairwise crossing order (one first vehicle per
+    pairwise conflict, as :func:`heuristic_order` returns).
+
+    A pairwise order is a sequence iff the tournament it defines on the zone's occupancies
+    (a vehicle's earlier occupancy before its later one) is transitive, i.e. iff the
+    numbers of occupancies each one precedes are exactly ``k-1, k-2, …, 0``. Sorting by that
+    number gives the sequence in ``O(k log k)`` per zone after the ``O(C)`` count.
+
+    Why consecutive rows suffice: along a sequence, every link between two vehicles is a row
+    ``exit + clearance + margin ≤ entry`` and every link within one vehicle holds by its
+    path (its occupancies of a zone do not overlap: exit of the earlier ≤ entry of the
+    later), and an occupancy's entry precedes its exit; so any two occupancies of different
+    vehicles are separated by at least one row's clearance and margin.
+    """
+    order_first = np.asarray(order_first, dtype=int)
+    Z, O = problem.n_zones, problem.n_occupancies
+    zone, veh = problem.occupancy_zone, problem.occupancy_vehicle
+    pocc = problem.pair_occupancies
+    pveh = problem.conflict_vehicles
+    if order_first.shape != (problem.n_conflicts,):
+        raise ValueError(f"order_first must have shape ({problem.n_conflicts},), "
+                         f"got {order_first.shape}")
+    side = np.where(pveh[:, 0] == order_first, 0, 1)
+    if np.any(pveh[np.arange(side.size), side] != order_first):
+        raise ValueError("order_first names a vehicle that is not in the conflict")
+    score = np.bincount(pocc[np.arange(side.size), side], minlength=O)
+    # A vehicle's own occupancies of a zone: each precedes its later ones (path order).
+    o = np.lexsort((problem.occupancy_segments[:, 0], veh, zone))
+    key = zone[o] * max(problem.n_vehicles, 1) + veh[o]
+    grp = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    size = np.diff(np.r_[grp, O])
+    rank = np.arange(O) - np.repeat(grp, size)
+    score[o] += np.repeat(size, size) - rank - 1
+    seq = np.lexsort((-score, zone))
+    off = problem.zone_offsets
+    k = np.diff(off)
+    expect = k[zone[seq]] - 1 - (np.arange(O) - off[zone[seq]])
+    wrong = np.zeros(Z, dtype=bool)
+    wrong[zone[seq][score[seq] != expect]] = True
+    linear = ~wrong
+    seq = np.where(linear[zone], seq, np.arange(O))  # (a non-linear zone keeps its order)
+    # Consecutive links between different vehicles, as pairwise-conflict indices.
+    a, b = seq[:-1], seq[1:]
+    link = (zone[a] == zone[b]) & linear[zone[a]] & (veh[a] != veh[b])
+    lo, hi = np.minimum(a[link], b[link]), np.maximum(a[link], b[link])
+    pair_key = pocc[:, 0].astype(np.int64) * max(O, 1) + pocc[:, 1]  # ascending by build
+    links = np.searchsorted(pair_key, lo.astype(np.int64) * max(O, 1) + hi)
+    rest = np.flatnonzero(~linear[problem.pair_zone])
+    links = np.sort(np.concatenate((links, rest)))
+    for arr in (seq, linear, links):
+        arr.setflags(write=False)
+    return ZoneSequences(seq, linear, links)
 
 
 def encounters(problem: Problem) -> np.ndarray:
@@ -201,7 +283,8 @@ def constructive_speeds(problem: Problem, order_first: np.ndarray) -> np.ndarray
         cycle = nx.find_cycle(g)
         ids = problem.vehicle_ids
         text = " → ".join(
-            f"{ids[u]!r} before {ids[w]!r} (zone {g.edges[u, w]['conflicts'][0]})"
+            f"{ids[u]!r} before {ids[w]!r} "
+            f"(zone {problem.pair_zone[g.edges[u, w]['conflicts'][0]]})"
             for u, w in cycle
         )
         raise InfeasibleError(
@@ -243,7 +326,7 @@ def constructive_speeds(problem: Problem, order_first: np.ndarray) -> np.ndarray
             if slack.sum() < need * (1 - 1e-12):
                 ids = problem.vehicle_ids
                 raise InfeasibleError(
-                    f"vehicle {ids[i]!r} cannot slow down enough for zone {c} "
+                    f"vehicle {ids[i]!r} cannot slow down enough for zone {problem.pair_zone[c]} "
                     f"(after {ids[j]!r}): it must wait {need:.3f} s before segment {f}, "
                     f"but driving at v_min on the segments before it gives at most "
                     f"{slack.sum():.3f} s of waiting",

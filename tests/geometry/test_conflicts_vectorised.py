@@ -192,9 +192,11 @@ GOOD = Conflict(("a", "b"), ((0, 1), (2, 3)))
 @pytest.mark.parametrize("bad, where, words", [
     (_raw(("a", "z"), ((0, 1), (2, 3))), "conflicts[1].vehicles[1]", "unknown"),
     (_raw(("a", "a"), ((0, 1), (2, 3))), "conflicts[1].vehicles", "itself"),
-    (_raw(("a", "b", "c"), ((0, 1), (2, 3))), "conflicts[1].vehicles", "exactly two"),
-    (_raw(("a", "b"), ((0, 1),)), "conflicts[1].segments", "two [first, last]"),
-    (_raw(("a", "b"), ((0, 1, 2), (2, 3))), "conflicts[1].segments", "two [first, last]"),
+    (_raw(("a", "b", "c"), ((0, 1), (2, 3))), "conflicts[1].segments", "3 [first, last]"),
+    (_raw(("a",), ((0, 1),)), "conflicts[1].vehicles", "at least two"),
+    (_raw(("a", "b"), ((0, 1),)), "conflicts[1].segments", "2 [first, last]"),
+    (_raw(("a", "b"), ((0, 1, 2), (2, 3))), "conflicts[1].segments", "2 [first, last]"),
+    (_raw(("a", "b", "a"), ((0, 1), (2, 3), (1, 2))), "conflicts[1].segments[2]", "overlapping"),
     (_raw(("a", "b"), ((2, 1), (2, 3))), "conflicts[1].segments[0]", "reversed"),
     (_raw(("a", "b"), ((0, 1), (2, 4))), "conflicts[1].segments[1]", "out of bounds"),
     (_raw(("a", "b"), ((-1, 1), (2, 3))), "conflicts[1].segments[0]", "out of bounds"),
@@ -212,7 +214,7 @@ def test_first_unpackable_error_wins_as_before():
     misaligned = (_raw(("a", "b", "c"), ((0, 1), (2, 3))), _raw(("a",), ((0, 1), (2, 3))))
     with pytest.raises(ProblemError) as e:
         Problem(_vehicles(), (reversed_, GOOD) + misaligned)
-    assert e.value.path == "conflicts[2].vehicles"
+    assert e.value.path == "conflicts[2].segments"  # three vehicles, two ranges
 
 
 def test_validated_arrays_and_empty_conflicts():

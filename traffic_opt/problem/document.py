@@ -103,8 +103,9 @@ def problem_parts_from_dict(doc: Mapping) -> ProblemParts:
             raise ProblemError(f"expected an object, got {type(cd).__name__}", path)
         check_keys(cd, _CONFLICT, path)
         pair = field_of(cd, "vehicles", path, "list")
-        if len(pair) != 2:
-            raise ProblemError("a conflict names exactly two vehicles", f"{path}.vehicles")
+        if len(pair) < 2:
+            raise ProblemError("a conflict names at least two occupancies (vehicles)",
+                               f"{path}.vehicles")
         for j, vid in enumerate(pair):
             if not isinstance(vid, str):
                 raise ProblemError(
@@ -112,8 +113,9 @@ def problem_parts_from_dict(doc: Mapping) -> ProblemParts:
                     f"{path}.vehicles[{j}]",
                 )
         ranges = field_of(cd, "segments", path, "list")
-        if len(ranges) != 2:
-            raise ProblemError("expected two [first, last] ranges", f"{path}.segments")
+        if len(ranges) != len(pair):
+            raise ProblemError(f"expected {len(pair)} [first, last] ranges, one per entry of "
+                               "vehicles", f"{path}.segments")
         for j, r in enumerate(ranges):
             if not isinstance(r, list) or len(r) != 2:
                 raise ProblemError("expected a [first, last] pair", f"{path}.segments[{j}]")

@@ -34,7 +34,8 @@ class Problem:
     vehicles
         The vehicles, each with its segments.
     conflicts
-        Conflict zones between pairs of vehicles.
+        Conflict zones, each with k ≥ 2 occupancies; the formulations and the order see
+        their pairwise expansion (:attr:`conflict_vehicles`, :attr:`n_conflicts`).
     clearance_time_s
         Minimum time between one vehicle leaving a zone and the next entering it.
     geometry
@@ -69,74 +70,127 @@ class Problem:
             self._validate_geometry()
 
     def _validate_conflicts(self) -> None:
-        """Vectorised checks of all conflicts; the first bad one gets the precise message.
+        """Vectorised checks of all zones; the first bad one gets the precise message.
 
-        Fast path: once every conflict is known to have two vehicles and two ``(first,
-        last)`` ranges, ``np.fromiter`` over flattened C-level iterators (no per-conflict
-        Python code, which dominated on tens of thousands of zones) builds the index arrays.
-        Anything else (a wrong shape, an unknown id, a non-number) takes the conflict-by-
-        conflict loop, which hands the first bad conflict to :meth:`_validate_conflict`.
+        Fast path: once every conflict is known to have as many ranges as vehicles (at least
+        two) and every range two entries, ``np.fromiter`` over flattened C-level iterators
+        (no per-conflict Python code, which dominated on tens of thousands of zones) builds
+        the occupancy arrays. Anything else (a wrong shape, an unknown id, a non-number)
+        takes the conflict-by-conflict loop, which hands the first bad conflict to
+        :meth:`_validate_conflict`. Then the pairwise expansion is derived (see
+        :attr:`conflict_vehicles`).
         """
         from itertools import chain
         from operator import attrgetter
 
         C = len(self.conflicts)
         index = self._index
-        veh = seg = None
+        occ_veh = occ_seg = sizes = None
         try:
             vehicles = list(map(attrgetter("vehicles"), self.conflicts))
             segments = list(map(attrgetter("segments"), self.conflicts))
+            sizes = np.fromiter(map(len, vehicles), dtype=int, count=C)
+            n_ranges = np.fromiter(map(len, segments), dtype=int, count=C)
             ranges = list(chain.from_iterable(segments))
-            if set(map(len, vehicles)) | set(map(len, segments)) | set(map(len, ranges)) <= {2}:
-                veh = np.fromiter(map(index.__getitem__, chain.from_iterable(vehicles)),
-                                  dtype=int, count=2 * C).reshape(C, 2)
-                seg = np.fromiter(chain.from_iterable(ranges), dtype=int,
-                                  count=4 * C).reshape(C, 2, 2)
+            if np.all(sizes == n_ranges) and np.all(sizes >= 2) and set(map(len, ranges)) <= {2}:
+                n_occ = int(sizes.sum())
+                occ_veh = np.fromiter(map(index.__getitem__, chain.from_iterable(vehicles)),
+                                      dtype=int, count=n_occ)
+                occ_seg = np.fromiter(chain.from_iterable(ranges), dtype=int,
+                                      count=2 * n_occ).reshape(n_occ, 2)
         except (KeyError, TypeError, ValueError, OverflowError):  # (an index beyond int64)
-            veh = seg = None
-        if veh is None:
-            veh = np.empty((C, 2), dtype=int)
-            seg = np.empty((C, 2, 2), dtype=int)
+            occ_veh = occ_seg = None
+        if occ_veh is None:
+            # Shapes and ids first, over all conflicts, then the ranges (a shape error later
+            # in the list is reported before an earlier range error).
             for c, conflict in enumerate(self.conflicts):
-                try:
-                    (va, vb), ((fa, la), (fb, lb)) = conflict.vehicles, conflict.segments
-                    veh[c] = index[va], index[vb]
-                    seg[c] = (fa, la), (fb, lb)
-                except (KeyError, TypeError, ValueError, OverflowError):
-                    self._validate_conflict(c, conflict)
-                    raise  # pragma: no cover - the slow path raises the precise error
+                self._check_structure(c, conflict)
+            for c, conflict in enumerate(self.conflicts):
+                self._validate_conflict(c, conflict)
+            raise AssertionError("unreachable: a bad conflict was not reported")  # pragma: no cover
+        zone_offsets = np.concatenate(([0], np.cumsum(sizes))).astype(int)
+        occ_zone = np.repeat(np.arange(C), sizes)
         n = np.array([v.n_segments for v in self.vehicles])
-        bad = (
-            (veh[:, 0] == veh[:, 1])
-            | np.any(seg[:, :, 0] > seg[:, :, 1], axis=1)
-            | np.any(seg[:, :, 0] < 0, axis=1)
-            | np.any(seg[:, :, 1] >= n[veh], axis=1)
-        )
+        bad_occ = (occ_seg[:, 0] > occ_seg[:, 1]) | (occ_seg[:, 0] < 0) | (
+            occ_seg[:, 1] >= n[occ_veh])
+        bad = np.zeros(C, dtype=bool)
+        bad[occ_zone[bad_occ]] = True
+        # One vehicle only: it would exclude itself.
+        vmin = np.full(C, np.iinfo(int).max)
+        vmax = np.full(C, -1)
+        np.minimum.at(vmin, occ_zone, occ_veh)
+        np.maximum.at(vmax, occ_zone, occ_veh)
+        bad |= vmin == vmax
+        # Overlapping occupancies of one vehicle in one zone (sorted by zone, vehicle, first).
+        o = np.lexsort((occ_seg[:, 0], occ_veh, occ_zone))
+        same = (occ_zone[o][1:] == occ_zone[o][:-1]) & (occ_veh[o][1:] == occ_veh[o][:-1])
+        over = same & (occ_seg[o][1:, 0] <= occ_seg[o][:-1, 1])
+        bad[occ_zone[o][1:][over]] = True
         if bad.any():
             c = int(np.flatnonzero(bad)[0])
             self._validate_conflict(c, self.conflicts[c])
-        veh.setflags(write=False)
-        seg.setflags(write=False)
-        # Seed the cached index arrays (cached_property reads the instance dict first).
-        self.__dict__["conflict_vehicles"] = veh
-        self.__dict__["conflict_segments"] = seg
+        for arr in (zone_offsets, occ_zone, occ_veh, occ_seg):
+            arr.setflags(write=False)
+        # Seed the cached arrays (cached_property reads the instance dict first).
+        d = self.__dict__
+        d["zone_offsets"], d["occupancy_zone"] = zone_offsets, occ_zone
+        d["occupancy_vehicle"], d["occupancy_segments"] = occ_veh, occ_seg
+        self._expand_pairs()
 
-    def _validate_conflict(self, c: int, conflict: Conflict) -> None:
+    def _expand_pairs(self) -> None:
+        """The pairwise expansion: every two occupancies of a zone of different vehicles, in
+        zone order and, within a zone, in occupancy order ``(i, j)``, ``i < j``. A two-vehicle
+        zone expands to itself (pair ``c`` is zone ``c`` when every zone has two vehicles)."""
+        off = self.zone_offsets
+        occ_zone = self.occupancy_zone
+        O = occ_zone.size
+        later = off[1:][occ_zone] - np.arange(O) - 1  # occupancies after each in its zone
+        i = np.repeat(np.arange(O), later)
+        j = i + 1 + (np.arange(i.size) - np.repeat(np.cumsum(later) - later, later))
+        veh = self.occupancy_vehicle
+        keep = veh[i] != veh[j]
+        i, j = i[keep], j[keep]
+        pair_occ = np.stack([i, j], axis=1).reshape(-1, 2)
+        pair_veh = veh[pair_occ]
+        pair_seg = self.occupancy_segments[pair_occ].reshape(-1, 2, 2)
+        pair_zone = occ_zone[i]
+        for arr in (pair_occ, pair_veh, pair_seg, pair_zone):
+            arr.setflags(write=False)
+        d = self.__dict__
+        d["pair_occupancies"], d["pair_zone"] = pair_occ, pair_zone
+        d["conflict_vehicles"], d["conflict_segments"] = pair_veh, pair_seg
+
+    def _check_structure(self, c: int, conflict: Conflict) -> None:
+        """The shape of a conflict and its vehicle ids (:class:`ProblemError` naming them)."""
         path = f"conflicts[{c}]"
-        if len(conflict.vehicles) != 2:
-            raise ProblemError("a conflict names exactly two vehicles", f"{path}.vehicles")
-        if len(conflict.segments) != 2 or any(len(r) != 2 for r in conflict.segments):
+        vehicles, segments = conflict.vehicles, conflict.segments
+        if len(vehicles) < 2:
+            raise ProblemError("a conflict names at least two occupancies (vehicles)",
+                               f"{path}.vehicles")
+        if len(segments) != len(vehicles) or any(len(r) != 2 for r in segments):
             raise ProblemError(
-                "segments must be two [first, last] ranges, one per vehicle", f"{path}.segments"
+                f"segments must be {len(vehicles)} [first, last] ranges, one per entry of "
+                "vehicles", f"{path}.segments"
             )
-        for j, vid in enumerate(conflict.vehicles):
+        for j, vid in enumerate(vehicles):
             if vid not in self._index:
                 raise ProblemError(f"unknown vehicle id {vid!r}", f"{path}.vehicles[{j}]")
-        if conflict.vehicles[0] == conflict.vehicles[1]:
+        for j, r in enumerate(segments):
+            for m, v in enumerate(r):
+                if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                    raise ProblemError(f"expected an integer, got {type(v).__name__}",
+                                       f"{path}.segments[{j}][{m}]")
+
+    def _validate_conflict(self, c: int, conflict: Conflict) -> None:
+        self._check_structure(c, conflict)
+        path = f"conflicts[{c}]"
+        vehicles, segments = conflict.vehicles, conflict.segments
+        if len(set(vehicles)) == 1:
             raise ProblemError(
-                f"vehicle {conflict.vehicles[0]!r} is in conflict with itself", f"{path}.vehicles"
+                f"vehicle {vehicles[0]!r} is in conflict with itself (a zone needs two "
+                "different vehicles)", f"{path}.vehicles"
             )
-        for j, (vid, (first, last)) in enumerate(zip(conflict.vehicles, conflict.segments)):
+        for j, (vid, (first, last)) in enumerate(zip(vehicles, segments)):
             n = self.vehicles[self._index[vid]].n_segments
             if first > last:
                 raise ProblemError(
@@ -148,6 +202,15 @@ class Problem:
                     f"with {n} segments",
                     f"{path}.segments[{j}]",
                 )
+        for j, (vid, (first, last)) in enumerate(zip(vehicles, segments)):
+            for m in range(j):
+                f2, l2 = segments[m]
+                if vehicles[m] == vid and first <= l2 and f2 <= last:
+                    raise ProblemError(
+                        f"vehicle {vid!r} occupies the zone twice with overlapping ranges "
+                        f"[{f2}, {l2}] (segments[{m}]) and [{first}, {last}]: merge them",
+                        f"{path}.segments[{j}]",
+                    )
 
     def _validate_geometry(self) -> None:
         g = self.geometry
@@ -183,10 +246,6 @@ class Problem:
     @property
     def n_vehicles(self) -> int:
         return len(self.vehicles)
-
-    @property
-    def n_conflicts(self) -> int:
-        return len(self.conflicts)
 
     @cached_property
     def vehicle_ids(self) -> tuple[str, ...]:
@@ -243,22 +302,73 @@ class Problem:
         out.setflags(write=False)
         return out
 
+    # ---- zones and their pairwise expansion (seeded by the validation) --------------------
+
+    @property
+    def n_zones(self) -> int:
+        """The number of conflict zones, ``len(conflicts)``."""
+        return len(self.conflicts)
+
+    @property
+    def n_occupancies(self) -> int:
+        """The number of (vehicle, zone) occupancies over all zones."""
+        return int(self.zone_offsets[-1])
+
+    @property
+    def n_conflicts(self) -> int:
+        """The number of *pairwise* conflicts: the pairs of occupancies of different vehicles
+        in one zone (the rows of :attr:`conflict_vehicles`, the length of a crossing order).
+        Equal to :attr:`n_zones` when every zone has two vehicles."""
+        return int(self.pair_zone.size)
+
+    @cached_property
+    def zone_offsets(self) -> np.ndarray:
+        """Start of each zone's occupancies in the occupancy arrays, shape ``(Z+1,)``."""
+        raise AssertionError("seeded by the validation")  # pragma: no cover
+
+    @cached_property
+    def occupancy_zone(self) -> np.ndarray:
+        """Zone of every occupancy, shape ``(O,)``."""
+        raise AssertionError("seeded by the validation")  # pragma: no cover
+
+    @cached_property
+    def occupancy_vehicle(self) -> np.ndarray:
+        """Vehicle index of every occupancy, shape ``(O,)``."""
+        raise AssertionError("seeded by the validation")  # pragma: no cover
+
+    @cached_property
+    def occupancy_segments(self) -> np.ndarray:
+        """Inclusive segment range ``(first, last)`` of every occupancy, shape ``(O, 2)``."""
+        raise AssertionError("seeded by the validation")  # pragma: no cover
+
+    @cached_property
+    def pair_occupancies(self) -> np.ndarray:
+        """The two occupancies (indices into the occupancy arrays) of every pairwise
+        conflict, shape ``(C, 2)``."""
+        raise AssertionError("seeded by the validation")  # pragma: no cover
+
+    @cached_property
+    def pair_zone(self) -> np.ndarray:
+        """The zone (index into :attr:`conflicts`) of every pairwise conflict, shape ``(C,)``."""
+        raise AssertionError("seeded by the validation")  # pragma: no cover
+
     @cached_property
     def conflict_vehicles(self) -> np.ndarray:
-        """Vehicle indices of every conflict, shape ``(C, 2)``."""
-        out = np.array(
-            [[self._index[a], self._index[b]] for a, b in (c.vehicles for c in self.conflicts)],
-            dtype=int,
-        ).reshape(-1, 2)
-        out.setflags(write=False)
-        return out
+        """Vehicle indices of every pairwise conflict, shape ``(C, 2)`` (see
+        :attr:`n_conflicts`; for two-vehicle zones, row ``c`` is zone ``c``)."""
+        raise AssertionError("seeded by the validation")  # pragma: no cover
 
     @cached_property
     def conflict_segments(self) -> np.ndarray:
-        """Inclusive segment ranges, shape ``(C, 2, 2)``: ``[c, j] = (first, last)``."""
-        out = np.array([c.segments for c in self.conflicts], dtype=int).reshape(-1, 2, 2)
-        out.setflags(write=False)
-        return out
+        """Inclusive segment ranges of every pairwise conflict, shape ``(C, 2, 2)``:
+        ``[c, j] = (first, last)``."""
+        raise AssertionError("seeded by the validation")  # pragma: no cover
+
+    def occupancy_time_indices(self) -> np.ndarray:
+        """Indices into flat time arrays of every occupancy, shape ``(O, 2)``: (entry, exit)."""
+        tof = self.time_offsets[self.occupancy_vehicle]
+        seg = self.occupancy_segments
+        return np.stack([tof + seg[:, 0], tof + seg[:, 1] + 1], axis=-1)
 
     def free_flow_times(self) -> np.ndarray:
         """Entry times of every segment (and arrival) at full speed, flat ``(N̄ + V,)``.
@@ -344,9 +454,10 @@ class Problem:
         return Problem(tuple(vehicles), self.conflicts, self.clearance_time_s, self.geometry)
 
     def __repr__(self) -> str:
+        pairs = "" if self.n_conflicts == self.n_zones else f" ({self.n_conflicts} pairs)"
         return (
             f"Problem({self.n_vehicles} vehicles, {self.n_segments} segments, "
-            f"{self.n_conflicts} conflicts, clearance_time_s={self.clearance_time_s})"
+            f"{self.n_zones} conflicts{pairs}, clearance_time_s={self.clearance_time_s})"
         )
 
 

@@ -142,19 +142,27 @@ class Vehicle:
 
 @dataclass(frozen=True)
 class Conflict:
-    """A conflict zone shared by two vehicles.
+    """A conflict zone: a place with k ≥ 2 occupancies (a vehicle and a range of its segments).
 
-    ``segments`` gives, for each vehicle, the inclusive range ``(first, last)`` of its
-    segments that lie in the zone. Vehicle ``a`` occupies the zone from the entry of its
-    segment ``first`` to the exit of its segment ``last``.
+    ``vehicles[j]`` occupies the zone from the entry of its segment ``segments[j][0]`` to
+    the exit of its segment ``segments[j][1]`` (inclusive ranges). Every two occupancies of
+    *different* vehicles are mutually exclusive (with the problem's clearance time); a
+    vehicle may occupy one zone more than once (a path that returns to the place), never
+    excludes itself, and its occupancies of one zone must not overlap. A two-vehicle
+    conflict is the case ``k = 2``.
     """
 
-    vehicles: tuple[str, str]
-    segments: tuple[tuple[int, int], tuple[int, int]]
+    vehicles: tuple[str, ...]
+    segments: tuple[tuple[int, int], ...]
 
     def __post_init__(self):
         object.__setattr__(self, "vehicles", tuple(self.vehicles))
         object.__setattr__(self, "segments", tuple(tuple(int(v) for v in r) for r in self.segments))
+
+    @property
+    def n_occupancies(self) -> int:
+        """The number k of occupancies of the zone."""
+        return len(self.vehicles)
 
 
 @dataclass(frozen=True)

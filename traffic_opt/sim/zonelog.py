@@ -73,8 +73,8 @@ def tick_zones(t_s: float, active) -> TickZones:
     problem = active.plan.problem
     veh = np.asarray(problem.conflict_vehicles, dtype=int).reshape(-1, 2)
     s = np.zeros((veh.shape[0], 2, 2))
-    for c, conflict in enumerate(problem.conflicts):
-        for side, (first, last) in enumerate(conflict.segments):
+    for c, pair in enumerate(problem.conflict_segments):  # pairwise conflicts (k-zones expanded)
+        for side, (first, last) in enumerate(pair.tolist()):
             i = int(veh[c, side])
             starts = problem.vehicles[i].segment_start_m
             s[c, side] = active.s0_m[i] + np.array([starts[first], starts[last + 1]])
