@@ -109,3 +109,25 @@ def test_plan_order_names_pairs_of_zones():
     p = Problem(_vehicles(), (Conflict(("agv1", "agv2", "agv3"), ((3, 5), (1, 2), (0, 2))),))
     s = to.solve(p, "lp")
     assert s.ok and len(s.order()) == 3
+
+
+def test_plan_document_of_a_k_zone_round_trips():
+    """A plan's order has one entry per pair; a first vehicle outside its pair is named."""
+    p = Problem(
+        _vehicles(),
+        (
+            Conflict(("agv1", "agv2", "agv3"), ((3, 5), (1, 2), (1, 3))),
+            Conflict(("agv2", "agv3"), ((4, 4), (5, 5))),
+        ),
+    )
+    plan = to.plan(p)
+    assert plan.ok
+    doc = plan.to_json()
+    assert [e["conflict"] for e in doc["order"]] == [0, 1, 2, 3]
+    back = to.Plan.from_json(doc, p)
+    assert to.verify(p, back).ok
+    doc["order"][3]["first"] = "agv1"  # pair 3 is zone 1, agv2 and agv3
+    with pytest.raises(ProblemError) as e:
+        to.Plan.from_json(doc, p)
+    assert e.value.path == "order[3].first"
+    assert "not in conflict 3 (a pair of zone 1) (between 'agv2' and 'agv3')" in str(e.value)

@@ -273,10 +273,13 @@ def test_registering_a_third_party_formulation():
         assert s.mean_travel_time_s == pytest.approx(32 / 3)  # earliest times for this order
         # The conformance kit passes it as it passes lp, but for the chain: there the
         # optimal order is a cycle between vehicles, which Theorem 1's vehicle-by-vehicle
-        # construction reports as infeasible.
-        check_formulation("constructive", cases=[c for c in CATALOGUE if c != "chain"])
-        with pytest.raises(AssertionError, match=r"case 'chain'.*precedence cycle"):
-            check_formulation("constructive", cases=["chain"])
+        # construction reports as infeasible; so is the order of a vehicle that passes a
+        # place twice with another in between ("returning").
+        cyclic = ("chain", "returning")
+        check_formulation("constructive", cases=[c for c in CATALOGUE if c not in cyclic])
+        for name in cyclic:
+            with pytest.raises(AssertionError, match=rf"case '{name}'.*precedence cycle"):
+                check_formulation("constructive", cases=[name])
     assert "constructive" not in formulations.available()
     formulations.register("constructive", Constructive)
     formulations.unregister("constructive")

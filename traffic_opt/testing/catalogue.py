@@ -27,8 +27,10 @@ __all__ = [
     "chain",
     "crossing",
     "free_roads",
+    "gate",
     "head_on",
     "in_zone",
+    "returning",
     "unit_vehicle",
 ]
 
@@ -84,6 +86,35 @@ def chain() -> Problem:
             Conflict(("b", "c"), ((3, 3), (4, 4))),
             Conflict(("a", "c"), ((5, 6), (5, 5))),
         ),
+    )
+
+
+def gate() -> Problem:
+    """Three vehicles through one place at once: one zone of three occupancies.
+
+    All three reach the zone (segment 2 of 4) at 2 s at full speed. They pass one after the
+    other: [2, 3], [3, 4] and [4, 5] s, travel 4, 5 and 6 s, mean 5 s in any of the six
+    sequences. The zone has three pairwise conflicts, (a, b), (a, c), (b, c); the heuristic
+    breaks the ties by vehicle: a, b, c, i.e. firsts ``("a", "a", "b")``.
+    """
+    return Problem(
+        (unit_vehicle("a", 4), unit_vehicle("b", 4), unit_vehicle("c", 4)),
+        (Conflict(("a", "b", "c"), ((2, 2), (2, 2), (2, 2))),),
+    )
+
+
+def returning() -> Problem:
+    """A vehicle that passes one place twice, and another that fits in between.
+
+    a (7 segments) is in the zone at its segments 1 and 5, during [1, 2] and [5, 6] s at
+    full speed; b (5 segments) at its segment 3, during [3, 4] s: nobody waits, travel 7
+    and 5 s, mean 6 s, with a first in the pair (a's first visit, b) and b first in the
+    pair (b, a's second visit). The heuristic's graph, a before b from the first pair,
+    puts b after a's second visit too: b enters at 6 s, travel 8 s, mean 7.5 s.
+    """
+    return Problem(
+        (unit_vehicle("a", 7), unit_vehicle("b", 5)),
+        (Conflict(("a", "b", "a"), ((1, 1), (3, 3), (5, 5))),),
     )
 
 
@@ -188,6 +219,9 @@ CATALOGUE: dict[str, Case] = {
         Case("chain", chain, 25 / 3, {("a", "b", "a"): 26 / 3, ("a", "b", "c"): 25 / 3},
              ("a", "b", "a")),
         Case("head_on", head_on, (10 + 16) / 2, {("a",): 13.0, ("b",): 13.0}, ("a",)),
+        Case("gate", gate, 5.0, {("a", "a", "b"): 5.0, ("a", "c", "c"): 5.0},
+             ("a", "a", "b")),
+        Case("returning", returning, 6.0, {("a", "b"): 6.0, ("a", "a"): 7.5}, ("a", "a")),
         Case("free_roads", free_roads, (3 + 10) / 2, {(): 6.5}, (), any_objective=True),
         Case("lanes4", _lanes(4, 12, 2.0, 1)),
         Case("lanes6", _lanes(6, 14, 3.0, 2)),
