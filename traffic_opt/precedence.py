@@ -98,7 +98,7 @@ def heuristic_order(problem: Problem) -> np.ndarray:
             anc[win] = True
             desc = reach[lose].copy()
             desc[lose] = True
-            reach |= np.logical_and.outer(anc, desc)
+            reach[anc] |= desc  # only the ancestors' rows change (|anc| · V, not V²)
     return first
 
 
