@@ -141,7 +141,7 @@ def test_map_json_round_trip(tmp_path):
         (lambda d: d.update(format="traffic_opt.map/2"), "format", "unknown format"),
         (lambda d: d["lanes"][2].update(to="nowhere"), "lanes[2].to", "unknown node"),
         (lambda d: d["lanes"][0].pop("from"), "lanes[0].from", "missing"),
-        (lambda d: d["lanes"][1].update(shape="bezier"), "lanes[1].shape", "unknown lane shape"),
+        (lambda d: d["lanes"][1].update(shape="spiral"), "lanes[1].shape", "unknown lane shape"),
         (lambda d: d["nodes"][1].update(x="ten"), "nodes[1].x", "expected a number"),
         (lambda d: d["nodes"][2].update(id="n0"), "nodes[2].id", "duplicate node id"),
         (lambda d: d["lanes"][2].update(id="turn"), "lanes[2].id", "duplicate lane id"),

@@ -50,6 +50,7 @@ class Lane:
     kappa_end_1pm: float
     pieces: np.ndarray
     clothoids: tuple[Clothoid, ...] = field(repr=False)
+    v_max_mps: float | None = None
 
     @classmethod
     def between(
@@ -62,8 +63,9 @@ class Lane:
         kappa_end_1pm: float = 0.0,
         *,
         path: str | None = None,
+        v_max_mps: float | None = None,
     ) -> Lane:
-        """The clothoid lane from pose ``a`` to pose ``b``.
+        """The clothoid lane from pose ``a`` to pose ``b`` (``v_max_mps``: its speed limit).
 
         Raises
         ------
@@ -71,6 +73,8 @@ class Lane:
             For an unknown shape or when the clothoid cannot be fitted (naming ``path``).
         """
         where = path or f"lane {lane_id!r}"
+        if v_max_mps is not None and not (math.isfinite(v_max_mps) and v_max_mps > 0):
+            raise ProblemError(f"must be finite and > 0, got {v_max_mps}", f"{where}.v_max")
         if shape not in SHAPES:
             raise ProblemError(f"unknown lane shape {shape!r}, expected one of {SHAPES}", where)
         if a.x_m == b.x_m and a.y_m == b.y_m:
@@ -111,7 +115,7 @@ class Lane:
                 from None
         pieces.setflags(write=False)
         lane = cls(lane_id, a.id, b.id, shape, float(kappa_start_1pm), float(kappa_end_1pm),
-                   pieces, curves)
+                   pieces, curves, None if v_max_mps is None else float(v_max_mps))
         if lane.length_m <= 0 or not math.isfinite(lane.length_m) or miss > 1e-7 or turn > 1e-7:
             raise fail(f"end misses by {miss:.3g} m, {turn:.3g} rad")
         return lane
@@ -143,6 +147,20 @@ class Lane:
     @property
     def is_straight(self) -> bool:
         return bool(np.all(self.pieces[:, 3:5] == 0.0))
+
+    def start_pose(self) -> np.ndarray:
+        """``(x, y, θ)`` at the lane start."""
+        return np.array(self.pieces[0, :3])
+
+    @property
+    def kinks_s(self) -> np.ndarray:
+        """Arc lengths of heading jumps inside the lane: none (clothoids are G1)."""
+        return np.zeros(0)
+
+    def curvature_pieces(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(s0, s1, κ0, dκ/ds)`` per clothoid piece (κ is exactly linear on each)."""
+        return (self.piece_start_m[:-1], self.piece_start_m[1:], self.pieces[:, 3],
+                self.pieces[:, 4])
 
     def end_pose(self) -> np.ndarray:
         """``(x, y, θ)`` at the lane end, as the Clothoids library computes it."""
@@ -206,6 +224,8 @@ class Lane:
         if self.shape == "g2":
             d["kappa_from"] = self.kappa_start_1pm
             d["kappa_to"] = self.kappa_end_1pm
+        if self.v_max_mps is not None:
+            d["v_max"] = self.v_max_mps
         return d
 
 

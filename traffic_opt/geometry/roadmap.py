@@ -1,4 +1,4 @@
-"""The roadmap: nodes with poses, directed clothoid lanes between them, named locations.
+"""The roadmap: nodes with poses, directed lanes between them, named locations, blocks.
 
 A lane joins the poses of its two end nodes with a clothoid curve built by pyclothoids (the
 Clothoids library the paper cites): ``"g1"`` is the single G1 Hermite clothoid through the two
@@ -8,6 +8,14 @@ a turn curvature-continuous with straight lanes). Every lane is checked against 
 curvature limit (minimum turning radius) and sharpness limit (``|dκ/ds|``); a violation is a
 :class:`~traffic_opt.errors.ProblemError` naming the lane. Joints between G1 lanes may jump in
 curvature: the limits are per lane, as in the paper.
+
+Lanes drawn elsewhere (:class:`~traffic_opt.geometry.curves.CurveLane`: polylines, Bézier
+curves, NURBS, from :meth:`Roadmap.from_lif` or :meth:`Roadmap.from_opentcs`) keep their
+drawn shape. They must start and end at their nodes' positions (within
+:data:`CURVE_JOIN_TOLERANCE_M`), but not at their headings: where two lanes meet at a heading
+jump the joint is a kink, and the segmentation makes the vehicle stop there. Any lane may
+carry its own speed limit ``v_max_mps``. A *block* names a set of lanes of which only one
+vehicle at a time may use any (openTCS blocks): every two of its lanes conflict.
 
 A location names one place that may carry several nodes (the same point, one per heading);
 routes may start and end at any of them. Node ids are valid route ends too. The JSON format
@@ -33,15 +41,20 @@ import numpy as np
 
 from ..errors import ProblemError
 from ..jsonio import read_document
+from .curves import CurveLane, heading_jump
 from .lanes import SHAPES, Lane, Node, wrap_angle
 from .map_format import MAP_FORMAT, roadmap_parts_from_dict, roadmap_to_dict
 from .tables import FlatTable, LaneSamples
 
 T = TypeVar("T")
 
+CURVE_JOIN_TOLERANCE_M = 1e-6
+
 __all__ = [
+    "CURVE_JOIN_TOLERANCE_M",
     "MAP_FORMAT",
     "SHAPES",
+    "CurveLane",
     "FlatTable",
     "Lane",
     "LaneSamples",
@@ -54,7 +67,7 @@ __all__ = [
 
 @dataclass(frozen=True, eq=False)
 class Roadmap:
-    """Nodes, directed clothoid lanes and named locations; validated on construction.
+    """Nodes, directed lanes, named locations and blocks; validated on construction.
 
     Parameters
     ----------
@@ -70,15 +83,21 @@ class Roadmap:
         Rectangles ``[x0, y0, x1, y1]`` of racks (drawing only), shape ``(R, 4)``.
     gates
         Names of the locations that are loading gates (drawing only).
+    blocks
+        Named sets of lane ids that one vehicle at a time may use (their lanes conflict).
+    import_report
+        What an importer kept, dropped and warned about (``None`` for a map built here).
     """
 
     nodes: tuple[Node, ...]
-    lanes: tuple[Lane, ...]
+    lanes: tuple[Lane | CurveLane, ...]
     locations: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     min_turn_radius_m: float | None = None
     max_sharpness_1pm2: float | None = None
     racks_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
     gates: tuple[str, ...] = ()
+    blocks: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    import_report: Any = field(default=None, repr=False, compare=False)
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -88,6 +107,9 @@ class Roadmap:
             self, "locations", {str(k): tuple(v) for k, v in dict(self.locations).items()}
         )
         object.__setattr__(self, "gates", tuple(self.gates))
+        object.__setattr__(
+            self, "blocks", {str(k): tuple(v) for k, v in dict(self.blocks).items()}
+        )
         racks = np.array(self.racks_m, dtype=float).reshape(-1, 4)
         racks.setflags(write=False)
         object.__setattr__(self, "racks_m", racks)
@@ -114,11 +136,17 @@ class Roadmap:
             for key, nid in (("from", lane.start), ("to", lane.end)):
                 if nid not in index:
                     raise ProblemError(f"unknown node {nid!r}", f"{where}.{key}")
-            for key, nid, xyz in (("from", lane.start, lane.pieces[0, :3]),
+            drawn = isinstance(lane, CurveLane)
+            for key, nid, xyz in (("from", lane.start, lane.start_pose()),
                                   ("to", lane.end, lane.end_pose())):
                 n = self.nodes[index[nid]]
-                if (math.hypot(xyz[0] - n.x_m, xyz[1] - n.y_m) > 1e-7
-                        or abs(wrap_angle(xyz[2] - n.theta_rad)) > 1e-7):
+                miss = math.hypot(xyz[0] - n.x_m, xyz[1] - n.y_m)
+                if drawn and miss > CURVE_JOIN_TOLERANCE_M:
+                    raise ProblemError(
+                        f"lane {lane.id!r} misses the position of node {nid!r} by {miss:.3g} m",
+                        f"{where}.{key}",
+                    )
+                if not drawn and (miss > 1e-7 or abs(wrap_angle(xyz[2] - n.theta_rad)) > 1e-7):
                     raise ProblemError(
                         f"lane {lane.id!r} does not meet the pose of node {nid!r}", f"{where}.{key}"
                     )
@@ -143,6 +171,10 @@ class Roadmap:
         for j, g in enumerate(self.gates):
             if g not in self.locations:
                 raise ProblemError(f"unknown location {g!r}", f"gates[{j}]")
+        for name, lids in self.blocks.items():
+            for j, lid in enumerate(lids):
+                if lid not in lane_ids:
+                    raise ProblemError(f"unknown lane {lid!r}", f"blocks.{name}[{j}]")
         self._cache["node_index"] = index
         self._cache["lane_index"] = lane_ids
 
@@ -234,15 +266,40 @@ class Roadmap:
 
     @property
     def pieces(self) -> FlatTable:
-        """All clothoid pieces, concatenated: ``s0_m``/``s1_m`` (along the lane), ``k0``, ``dk``."""
+        """All curvature pieces, concatenated: ``s0_m``/``s1_m`` (along the lane), ``k0``,
+        ``dk`` (``|k0 + dk u|`` bounds ``|κ|`` on the piece: exact for clothoids) and
+        ``v_max_mps`` (the lane's speed limit, ``inf`` if none)."""
         if "pieces" not in self._cache:
-            p0 = [ln.piece_start_m[:-1] for ln in self.lanes]
+            parts = [ln.curvature_pieces() for ln in self.lanes]
+            p0 = [p[0] for p in parts]
             self._cache["pieces"] = FlatTable.of(
-                p0, s0_m=p0, s1_m=[ln.piece_start_m[1:] for ln in self.lanes],
-                k0=[ln.pieces[:, 3] for ln in self.lanes],
-                dk=[ln.pieces[:, 4] for ln in self.lanes],
+                p0, s0_m=p0, s1_m=[p[1] for p in parts], k0=[p[2] for p in parts],
+                dk=[p[3] for p in parts],
+                v_max_mps=[np.full(p[0].size, math.inf if ln.v_max_mps is None
+                                   else ln.v_max_mps) for p, ln in zip(parts, self.lanes)],
             )
         return self._cache["pieces"]
+
+    @cached_property
+    def lane_start_heading_rad(self) -> np.ndarray:
+        """Heading at the start of every lane, shape ``(L,)``."""
+        return np.array([ln.start_pose()[2] for ln in self.lanes]).reshape(-1)
+
+    @cached_property
+    def lane_end_heading_rad(self) -> np.ndarray:
+        """Heading at the end of every lane, shape ``(L,)``."""
+        return np.array([ln.end_pose()[2] for ln in self.lanes]).reshape(-1)
+
+    def kinks(self, tolerance_rad: float) -> int:
+        """The number of kinks: lane pairs meeting at a node (one arriving, one leaving, not
+        the reverse of each other) with a heading jump above ``tolerance_rad``, plus the
+        kinks inside lanes (polyline vertices)."""
+        ends = self.lane_ends
+        into, out = np.nonzero(ends[:, 1][:, None] == ends[:, 0][None, :])
+        keep = ends[into, 0] != ends[out, 1]
+        jump = heading_jump(self.lane_end_heading_rad[into[keep]],
+                            self.lane_start_heading_rad[out[keep]])
+        return int(np.sum(jump > tolerance_rad)) + sum(ln.kinks_s.size for ln in self.lanes)
 
     def __repr__(self) -> str:
         return (f"Roadmap({len(self.nodes)} nodes, {len(self.lanes)} lanes, "

@@ -3,9 +3,15 @@
 A :class:`Route` is a sequence of lanes from a start place to a goal place. A
 :class:`SegmentedPath` cuts it into ``n = round(length / segment_length)`` segments of equal
 length and gives each segment its speed bounds: ``v_max = min(v_max_vehicle,
-sqrt(a_lat_max / max|κ|))`` over the segment (exact, since κ is linear on every clothoid
-piece), so turning segments are slower. It also carries the path as a polyline in arc
-length for the problem's geometry block.
+sqrt(a_lat_max / max|κ|), v_max_lane)`` over the segment (exact on clothoids, since κ is
+linear on every piece; sampled on drawn curves, see :mod:`.curves`), so turning segments
+are slower and a lane's own speed limit holds on every segment that overlaps it.
+
+Kinks. Where the route's heading jumps by more than ``kink_tolerance_rad`` (two lanes
+meeting at an angle, a polyline's vertex) the vehicle has to stop and turn. A problem's
+segment bounds are mean speeds (> 0), so the segments touching a kink get ``v_max =
+kink_speed_mps`` (a crawl through the turn; :attr:`SegmentedPath.kinks_m` lists where).
+It also carries the path as a polyline in arc length for the problem's geometry block.
 """
 
 from __future__ import annotations
@@ -13,12 +19,13 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Collection
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import networkx as nx
 import numpy as np
 
 from ..errors import ProblemError
+from .curves import KINK_TOLERANCE_RAD, heading_jump
 from .roadmap import Roadmap
 
 __all__ = [
@@ -169,6 +176,8 @@ class SegmentedPath:
         Per segment, shape ``(n,)``.
     s_m, x_m, y_m
         The path as a polyline: arc length (exactly ``bounds_m[-1]`` at the end) and points.
+    kinks_m
+        Arc lengths of the kinks (heading jumps) along the path.
     """
 
     route: Route
@@ -180,6 +189,7 @@ class SegmentedPath:
     s_m: np.ndarray
     x_m: np.ndarray
     y_m: np.ndarray
+    kinks_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def n_segments(self) -> int:
@@ -204,8 +214,14 @@ def segment_route(
     v_min_mps: float = 0.02,
     a_lat_max_mps2: float = 0.5,
     geometry_tolerance_m: float = 1e-3,
+    kink_tolerance_rad: float = KINK_TOLERANCE_RAD,
+    kink_speed_mps: float = 0.2,
 ) -> SegmentedPath:
     """Cut ``route`` into segments of about ``segment_length_m`` with curvature speed limits.
+
+    Lane speed limits cap the segments overlapping the lane; segments touching a kink
+    (heading jump above ``kink_tolerance_rad``) are capped at ``kink_speed_mps`` (at least
+    ``v_min_mps``).
 
     Raises
     ------
@@ -215,7 +231,9 @@ def segment_route(
     """
     for name, value in (("segment_length_m", segment_length_m), ("v_max_mps", v_max_mps),
                         ("v_min_mps", v_min_mps), ("a_lat_max_mps2", a_lat_max_mps2),
-                        ("geometry_tolerance_m", geometry_tolerance_m)):
+                        ("geometry_tolerance_m", geometry_tolerance_m),
+                        ("kink_tolerance_rad", kink_tolerance_rad),
+                        ("kink_speed_mps", kink_speed_mps)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ProblemError(f"must be finite and > 0, got {value!r}", name)
     total = route.length_m
@@ -231,6 +249,7 @@ def segment_route(
     s0, s1, k0, dk = off + pt.s0_m[rows], off + pt.s1_m[rows], pt.k0[rows], pt.dk[rows]
     keep = s1 > s0
     s0, s1, k0, dk = s0[keep], s1[keep], k0[keep], dk[keep]
+    v_lane = pt.v_max_mps[rows][keep]
     first = np.clip(np.searchsorted(bounds, s0, side="right") - 1, 0, n - 1)
     last = np.clip(np.searchsorted(bounds, s1, side="left") - 1, 0, n - 1)
     counts = last - first + 1
@@ -241,8 +260,15 @@ def segment_route(
     kap = np.maximum(np.abs(k0[piece] + dk[piece] * lo), np.abs(k0[piece] + dk[piece] * hi))
     kmax = np.zeros(n)
     np.maximum.at(kmax, seg, kap)
+    vcap = np.full(n, float(v_max_mps))
+    np.minimum.at(vcap, seg, v_lane[piece])
+    kinks = route_kinks(roadmap, route, kink_tolerance_rad)
+    if kinks.size:
+        at = np.concatenate([np.flatnonzero((bounds[:-1] <= k + 1e-9) & (bounds[1:] >= k - 1e-9))
+                             for k in kinks])
+        vcap[at] = np.minimum(vcap[at], max(kink_speed_mps, v_min_mps))
     with np.errstate(divide="ignore"):
-        vmax = np.minimum(v_max_mps, np.sqrt(a_lat_max_mps2 / kmax))
+        vmax = np.minimum(vcap, np.sqrt(a_lat_max_mps2 / kmax))
     if np.any(vmax < v_min_mps):
         k = int(np.flatnonzero(vmax < v_min_mps)[0])
         raise ProblemError(
@@ -265,10 +291,21 @@ def segment_route(
     s_all[-1] = bounds[-1]
     ok = np.concatenate(([True], np.diff(s_all) > 0))  # drop zero-length steps, if any
     s_all, xy = s_all[ok], xy[ok]
-    arrays = [bounds, lengths, vmin, vmax, kmax, s_all, xy[:, 0].copy(), xy[:, 1].copy()]
+    arrays = [bounds, lengths, vmin, vmax, kmax, s_all, xy[:, 0].copy(), xy[:, 1].copy(), kinks]
     for arr in arrays:
         arr.setflags(write=False)
     return SegmentedPath(route, *arrays)
+
+
+def route_kinks(roadmap: Roadmap, route: Route, tolerance_rad: float) -> np.ndarray:
+    """Arc lengths along ``route`` where its heading jumps by more than ``tolerance_rad``:
+    joints between its lanes, and kinks inside them."""
+    lanes = route.lanes
+    jump = heading_jump(roadmap.lane_end_heading_rad[lanes[:-1]],
+                        roadmap.lane_start_heading_rad[lanes[1:]])
+    parts = [route.lane_start_m[1:-1][jump > tolerance_rad]]
+    parts += [route.lane_start_m[j] + roadmap.lanes[k].kinks_s for j, k in enumerate(lanes)]
+    return np.sort(np.concatenate(parts))
 
 
 def concatenated_ranges(counts: np.ndarray) -> np.ndarray:

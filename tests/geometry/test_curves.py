@@ -1,0 +1,164 @@
+"""Drawn lane shapes (polyline, Bézier, NURBS) against values derived by hand or by an
+independent method, and their flow through the map/1 format and the segmentation."""
+
+import math
+
+import numpy as np
+import pytest
+
+from traffic_opt.errors import ProblemError
+from traffic_opt.geometry import Roadmap, segment_route, shortest_route
+from traffic_opt.geometry.curves import CurveLane
+
+W = math.sqrt(2) / 2  # the middle weight of a rational quadratic quarter circle
+
+
+def quarter_circle(r):
+    return CurveLane.nurbs(
+        "q", "a", "b", [[r, 0], [r, r], [0, r]], [1, W, 1], [0, 0, 0, 1, 1, 1], 2
+    )
+
+
+def test_straight_polyline_is_exact():
+    """Legs (0,0)→(3,4) (length 5) and (3,4)→(3,10) (length 6): 11 m, a kink at s = 5."""
+    lane = CurveLane.polyline("p", "a", "b", [[0, 0], [3, 4], [3, 10]])
+    assert lane.length_m == pytest.approx(11.0, abs=1e-12)
+    x, y, th, k = lane.evaluate([0.0, 2.5, 5.0, 8.0, 11.0])
+    np.testing.assert_allclose(x, [0, 1.5, 3, 3, 3], atol=1e-12)
+    np.testing.assert_allclose(y, [0, 2, 4, 7, 10], atol=1e-12)
+    np.testing.assert_allclose(th[[0, 1, 3]], [math.atan2(4, 3)] * 2 + [math.pi / 2])
+    np.testing.assert_array_equal(k, 0.0)
+    np.testing.assert_allclose(lane.kinks_s, [5.0])
+    np.testing.assert_allclose(lane.polyline_s(1e-3), [0, 5, 11])
+
+
+@pytest.mark.parametrize("r", [0.5, 2.0, 7.0])
+def test_rational_nurbs_quarter_circle(r):
+    """The rational quadratic with weights (1, √2/2, 1) is exactly the arc of radius r:
+    length r·π/2, |C| = r, heading π/2 + s/r, curvature 1/r."""
+    lane = quarter_circle(r)
+    assert lane.length_m == pytest.approx(r * math.pi / 2, abs=1e-9)
+    s = np.linspace(0, lane.length_m, 11)
+    x, y, th, k = lane.evaluate(s)
+    np.testing.assert_allclose(np.hypot(x, y), r, rtol=1e-12)
+    np.testing.assert_allclose(np.arctan2(y, x), s / r, atol=1e-9)  # arc-length parametrised
+    np.testing.assert_allclose(th, math.pi / 2 + s / r, atol=1e-9)
+    np.testing.assert_allclose(k, 1 / r, rtol=1e-9)
+    assert lane.kinks_s.size == 0
+    assert lane.max_abs_curvature_1pm == pytest.approx(1 / r, rel=1e-9)
+
+
+def test_full_circle_with_double_knots_has_no_kink():
+    """The 9-point rational circle (double interior knots): length 2πr, G1 at the knots."""
+    r = 3.0
+    pts = r * np.array(
+        [[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1], [1, 0]]
+    )
+    w = [1, W, 1, W, 1, W, 1, W, 1]
+    lane = CurveLane.nurbs("c", "a", "a", pts, w, [0, 0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 4], 2)
+    assert lane.length_m == pytest.approx(2 * math.pi * r, abs=1e-9)
+    assert lane.kinks_s.size == 0
+    np.testing.assert_allclose(
+        lane.evaluate(np.linspace(0, lane.length_m, 17))[3], 1 / r, rtol=1e-9
+    )
+
+
+def test_bezier_against_independent_sampling():
+    """A cubic Bézier from its Bernstein form sampled at 2·10⁵ parameters: the chord length
+    converges to the arc length (error ~ L h² / 24 κ², far below 1e-6 here), and the point
+    at arc length s is where the cumulative chord reaches s."""
+    p = np.array([[0.0, 0.0], [1.0, 2.0], [3.0, 2.5], [4.0, 0.0]])
+    lane = CurveLane.bezier("b", "a", "b", p)
+    u = np.linspace(0, 1, 200_001)[:, None]
+    pts = (
+        (1 - u) ** 3 * p[0] + 3 * u * (1 - u) ** 2 * p[1] + 3 * u**2 * (1 - u) * p[2] + u**3 * p[3]
+    )
+    chord = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))))
+    assert lane.length_m == pytest.approx(chord[-1], abs=1e-6)
+    s = np.linspace(0, lane.length_m, 9)
+    x, y, th, k = lane.evaluate(s)
+    np.testing.assert_allclose(x, np.interp(s, chord, pts[:, 0]), atol=1e-6)
+    np.testing.assert_allclose(y, np.interp(s, chord, pts[:, 1]), atol=1e-6)
+    # heading and curvature by finite differences of the sampled points
+    j = np.clip(np.searchsorted(chord, s), 1, len(chord) - 2)
+    d = pts[j + 1] - pts[j - 1]
+    np.testing.assert_allclose(th, np.arctan2(d[:, 1], d[:, 0]), atol=1e-4)
+    turn = np.gradient(np.unwrap(np.arctan2(*np.diff(pts, axis=0).T[::-1])), chord[1:])
+    np.testing.assert_allclose(k[1:-1], np.interp(s[1:-1], chord[1:], turn), atol=1e-3)
+
+
+def test_bad_curves_name_the_field():
+    with pytest.raises(ProblemError, match="weights"):
+        CurveLane.nurbs("q", "a", "b", [[1, 0], [1, 1], [0, 1]], [1, -1, 1], [0, 0, 0, 1, 1, 1], 2)
+    with pytest.raises(ProblemError, match="knots"):
+        CurveLane.nurbs("q", "a", "b", [[1, 0], [1, 1], [0, 1]], [1, 1, 1], [0, 0, 1, 1], 2)
+    with pytest.raises(ProblemError, match="zero length"):
+        CurveLane.polyline("p", "a", "b", [[1, 1], [1, 1]])
+
+
+def _doc(**lane_extra):
+    return {
+        "format": "traffic_opt.map/1",
+        "nodes": [
+            {"id": "a", "x": 0, "y": 0, "theta": 0},
+            {"id": "b", "x": 4, "y": 0, "theta": 0},
+            {"id": "c", "x": 6, "y": 2, "theta": 0},
+        ],
+        "lanes": [
+            {
+                "id": "ab",
+                "from": "a",
+                "to": "b",
+                "shape": "polyline",
+                "points": [[0, 0], [2, 1], [4, 0]],
+                "v_max": 0.5,
+            },
+            {
+                "id": "bc",
+                "from": "b",
+                "to": "c",
+                "shape": "nurbs",
+                "points": [[4, 0], [6, 0], [6, 2]],
+                "weights": [1, W, 1],
+                "knots": [0, 0, 0, 1, 1, 1],
+                "degree": 2,
+                **lane_extra,
+            },
+        ],
+        "blocks": {"B": ["ab", "bc"]},
+    }
+
+
+def test_map_round_trip_and_errors():
+    rm = Roadmap.from_json(_doc())
+    assert rm.lanes[1].length_m == pytest.approx(math.pi, abs=1e-9)  # quarter circle r = 2
+    again = Roadmap.from_json(rm.to_json())
+    assert again.to_json() == rm.to_json() and again.blocks == {"B": ("ab", "bc")}
+    with pytest.raises(ProblemError, match=r"lanes\[1\].kappa_from"):
+        Roadmap.from_json(_doc(kappa_from=0.1))
+    bad = _doc()
+    bad["lanes"][1]["points"][0] = [4, 0.01]
+    with pytest.raises(ProblemError, match=r"lanes\[1\].from: .*misses"):
+        Roadmap.from_json(bad)
+    bad = _doc()
+    bad["blocks"]["B"].append("zz")
+    with pytest.raises(ProblemError, match=r"blocks.B\[2\]"):
+        Roadmap.from_json(bad)
+
+
+def test_lane_speed_limit_and_kinks_in_the_segments():
+    """ab: two legs of √5 m (v_max 0.5, a vertex kink at √5); at b the heading jumps from
+    −atan(1/2) to 0 (26.6° > 5°: a kink at 2√5); bc: the quarter circle of r = 2, whose
+    curvature caps v at sqrt(0.5 / 0.5) = 1 m/s."""
+    rm = Roadmap.from_json(_doc())
+    assert rm.kinks(math.radians(5)) == 2
+    sp = segment_route(rm, shortest_route(rm, "a", "c"), segment_length_m=0.5)
+    np.testing.assert_allclose(sp.kinks_m, [math.sqrt(5), 2 * math.sqrt(5)])
+    b = sp.bounds_m
+    on_ab = b[1:] <= 2 * math.sqrt(5) + 1e-9
+    at_kink = np.zeros(sp.n_segments, bool)
+    for k in sp.kinks_m:
+        at_kink |= (b[:-1] <= k + 1e-9) & (b[1:] >= k - 1e-9)
+    np.testing.assert_allclose(sp.v_max_mps[at_kink], 0.2)
+    np.testing.assert_allclose(sp.v_max_mps[on_ab & ~at_kink], 0.5)
+    np.testing.assert_allclose(sp.v_max_mps[b[:-1] >= 2 * math.sqrt(5)], 1.0)
