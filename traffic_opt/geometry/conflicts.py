@@ -16,6 +16,10 @@ with those boxes, maps the boxes to segment ranges (``searchsorted``) and takes 
 vectorised. The test never misses a conflict; it may flag a segment pair whose points are
 up to about ``2 h`` farther apart than the clearance (``h = resolution_m``, 0.1 m).
 
+Blocks. Two lanes of one roadmap block (openTCS's "one vehicle at a time" sets) get a box
+covering both lanes whole, however far apart they are, so the segments of two vehicles on
+them form a zone like any other.
+
 Endpoints. A vehicle whose start lies on another's path is already in their zone: the zone
 starts at its segment 0 and it goes first. If both vehicles of a zone start in it, or a
 vehicle's goal lies on another's path (it would block it forever; condition 3 of the
@@ -147,6 +151,13 @@ def _build_proximity(roadmap: Roadmap, clearance: float, h: float) -> LaneProxim
     np.maximum.at(band, ga[self_pair], np.maximum(s[jhi[self_pair]] - s[gi[self_pair]],
                                                   s[gi[self_pair]] - s[jlo[self_pair]]))
     band += 2 * half  # sampling: each of the two points is within h/2 of its sample
+    if roadmap.blocks:  # a block's lanes conflict whole, however far apart they are
+        pa, pb = _block_pairs(roadmap)
+        box_a, box_b = np.concatenate([box_a, pa]), np.concatenate([box_b, pb])
+        a0, b0 = np.concatenate([a0, np.zeros(pa.size)]), np.concatenate([b0, np.zeros(pa.size)])
+        a1, b1 = np.concatenate([a1, length[pa]]), np.concatenate([b1, length[pb]])
+        order = np.lexsort((a0, box_b, box_a))
+        box_a, box_b, a0, a1, b0, b1 = (x[order] for x in (box_a, box_b, a0, a1, b0, b1))
     box_ptr = np.searchsorted(box_a, np.arange(n_lanes + 1))
 
     # Nodes: samples within clearance + h/2 of each node's position.
@@ -171,6 +182,16 @@ def _build_proximity(roadmap: Roadmap, clearance: float, h: float) -> LaneProxim
     for arr in arrays:
         arr.setflags(write=False)
     return LaneProximity(clearance, h, *arrays)
+
+
+def _block_pairs(roadmap: Roadmap) -> tuple[np.ndarray, np.ndarray]:
+    """Every ordered pair of distinct lanes that share a block (openTCS blocks)."""
+    pairs = set()
+    for lids in roadmap.blocks.values():
+        ks = [roadmap.lane_index[x] for x in lids]
+        pairs.update((a, b) for a in ks for b in ks if a != b)
+    arr = np.array(sorted(pairs), dtype=int).reshape(-1, 2)
+    return arr[:, 0], arr[:, 1]
 
 
 # --------------------------------------------------------------------------------------------

@@ -32,7 +32,7 @@ import json
 import math
 import os
 from collections.abc import Callable, Hashable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any, TypeVar
@@ -41,7 +41,7 @@ import numpy as np
 
 from ..errors import ProblemError
 from ..jsonio import read_document
-from .curves import CurveLane, heading_jump
+from .curves import KINK_TOLERANCE_RAD, CurveLane, heading_jump
 from .lanes import SHAPES, Lane, Node, wrap_angle
 from .map_format import MAP_FORMAT, roadmap_parts_from_dict, roadmap_to_dict
 from .tables import FlatTable, LaneSamples
@@ -304,6 +304,37 @@ class Roadmap:
     def __repr__(self) -> str:
         return (f"Roadmap({len(self.nodes)} nodes, {len(self.lanes)} lanes, "
                 f"{len(self.locations)} locations, {self.total_length_m:.0f} m of lanes)")
+
+    # ---- imported layouts --------------------------------------------------------------------
+
+    @classmethod
+    def from_opentcs(cls, path: str | os.PathLike, *, length_tolerance: float = 0.1,
+                     kink_tolerance_rad: float = KINK_TOLERANCE_RAD,
+                     warn: bool = True) -> Roadmap:
+        """Import an openTCS plant model (see :mod:`.opentcs` for what is read and dropped).
+
+        The roadmap's :attr:`import_report` lists what was dropped, the kinks and the
+        warnings (declared lengths off by more than ``length_tolerance``, relative); with
+        ``warn`` each warning is also issued as a :class:`~.imports.LayoutWarning`.
+        """
+        from .opentcs import opentcs_parts
+
+        parts = opentcs_parts(path, length_tolerance=length_tolerance,
+                              kink_tolerance_rad=kink_tolerance_rad)
+        return cls._imported(parts, path, kink_tolerance_rad, warn)
+
+    @classmethod
+    def _imported(cls, parts: dict, path, kink_tolerance_rad: float, warn: bool) -> Roadmap:
+        report = parts.pop("import_report")
+        try:
+            rm = cls(**parts)
+        except ProblemError as exc:
+            raise exc.in_file(str(path)) from None
+        report = replace(report, kinks=rm.kinks(kink_tolerance_rad))
+        object.__setattr__(rm, "import_report", report)
+        if warn:
+            report.emit()
+        return rm
 
     # ---- JSON ------------------------------------------------------------------------------
 

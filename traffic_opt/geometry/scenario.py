@@ -322,8 +322,9 @@ def warehouse_jam(n_agvs: int = 30, *, shift: int | None = None, group: int | No
 
 
 def random_tasks(n_agvs: int, seed: int = 0, *, max_attempts: int | None = None,
-                 **params) -> Scenario:
-    """Random tasks between distinct storage locations and gates.
+                 roadmap: Roadmap | None = None, **params) -> Scenario:
+    """Random tasks between distinct storage locations and gates (of ``roadmap``, if given:
+    between its locations, e.g. an imported layout's stations; its nodes if it has none).
 
     Tasks are drawn one by one and kept when their endpoints are distinct from (and farther
     than two clearances from) the kept ones, a route exists that avoids the kept goals, and
@@ -339,10 +340,23 @@ def random_tasks(n_agvs: int, seed: int = 0, *, max_attempts: int | None = None,
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise ProblemError(f"expected an integer, got {seed!r}", "seed")
     wh, sc, _ = _split(params)
-    w = build_warehouse(**wh)
-    proto = Scenario(w, (("probe", w.storage[0], w.storage[-1]),), **sc)
-    rm, prox, clear = w.roadmap, proto.proximity, proto.clearance_m
-    pool = list(w.storage) + list(w.gates)
+    if roadmap is None:
+        w = build_warehouse(**wh)
+        pool = list(w.storage) + list(w.gates)
+    else:
+        if isinstance(roadmap, Warehouse):
+            roadmap = roadmap.roadmap
+        if not isinstance(roadmap, Roadmap):
+            raise ProblemError(f"expected a Roadmap, got {type(roadmap).__name__}", "roadmap")
+        if wh:
+            raise ProblemError("warehouse parameters do not apply to a given roadmap",
+                               sorted(wh)[0])
+        w = roadmap
+        pool = list(roadmap.locations) or [n.id for n in roadmap.nodes]
+        if len(pool) < 2:
+            raise ProblemError("a roadmap with fewer than two places has no tasks", "roadmap")
+    proto = Scenario(w, (("probe", pool[0], pool[-1]),), **sc)
+    rm, prox, clear = proto.roadmap, proto.proximity, proto.clearance_m
     xy = np.array([rm.position(q) for q in pool])
     near = [np.unique(np.concatenate([prox.lanes_near_node(rm.node_index[m])
                                       for m in rm.resolve(q)])) for q in pool]
@@ -409,7 +423,9 @@ def make_scenario(kind: str, n_agvs: int, seed: int = 0, **params) -> Scenario:
         Number of vehicles.
     params
         Warehouse parameters (:class:`WarehouseParams`) and scenario parameters
-        (:class:`Scenario`), e.g. ``n_aisles=40, footprint_radius_m=0.5``.
+        (:class:`Scenario`), e.g. ``n_aisles=40, footprint_radius_m=0.5``; for
+        ``"random"``, ``roadmap=`` draws the tasks between that roadmap's locations (an
+        imported layout) instead of a warehouse's.
 
     Raises
     ------
@@ -417,6 +433,9 @@ def make_scenario(kind: str, n_agvs: int, seed: int = 0, **params) -> Scenario:
         Naming the bad parameter (``kind``, ``n_agvs``, ``seed`` or a keyword).
     """
     if kind == "jam":
+        if "roadmap" in params:
+            raise ProblemError("the jam builds its own warehouse; draw tasks on a given "
+                               "roadmap with kind 'random'", "roadmap")
         _count(n_agvs)
         return warehouse_jam(n_agvs, **params)
     if kind == "random":
