@@ -13,10 +13,11 @@ Guarantees.
 - Position, tangent (heading) and curvature are exact closed forms of the derivatives of
   ``A`` and ``w`` (``C' = (A' − w' C) / w``, ``C'' = (A'' − 2 w' C' − w'' C) / w``,
   ``κ = (x' y'' − y' x'') / |C'|³``).
-- The arc length is integrated by adaptive quadrature (``scipy.integrate.quad``) span by
-  span to an absolute tolerance of :data:`ARC_TOLERANCE_M` per lane; the arc-length
-  parametrisation ``u(s)`` inverts a Gauss–Legendre table of ``s(u)`` (checked against the
-  adaptive integral to the same tolerance) with safeguarded Newton steps, vectorised.
+- The arc length is integrated by adaptive composite Gauss–Legendre quadrature span by
+  span (sub-intervals halved until the integral changes by less than the span's share of
+  :data:`ARC_TOLERANCE_M` per lane; the tests check it against ``scipy.integrate.quad``);
+  the arc-length parametrisation ``u(s)`` inverts that table of ``s(u)`` with safeguarded
+  Newton steps, vectorised.
 - Curvature bounds per piece (for the speed cap ``sqrt(a_lat / κ)``) are the maximum of
   ``|κ|`` sampled on a grid of at most :data:`CURVATURE_STEP_M` (a sampled bound, not a
   proven one: drawn curves have no closed-form curvature extrema).
@@ -32,7 +33,6 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-from scipy.integrate import quad
 from scipy.interpolate import BSpline
 
 from ..errors import ProblemError
@@ -204,34 +204,40 @@ class CurveLane:
 
     @cached_property
     def _table(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(u_k, s_k)``: the arc length at sub-interval ends of every span."""
-        us, ss, total = [self.breaks_u[:1]], [np.zeros(1)], 0.0
-        spans = list(zip(self.breaks_u[:-1], self.breaks_u[1:]))
-        tol = ARC_TOLERANCE_M / max(1, len(spans))
-        for a, b in spans:
-            exact, _ = quad(
-                lambda x: float(self._speed(np.array([x]))[0]),
-                a,
-                b,
-                epsabs=tol / 10,
-                epsrel=0.0,
-                limit=200,
-            )
-            m = 4
-            while True:
-                edges = np.linspace(a, b, m + 1)
-                nodes = edges[:-1, None] + np.diff(edges)[:, None] * _GL_X
-                part = self._speed(nodes.ravel()).reshape(nodes.shape) @ _GL_W * np.diff(edges)
-                if abs(part.sum() - exact) <= tol or m >= 4096:
-                    break
-                m *= 2
-            us.append(edges[1:])
-            ss.append(total + np.cumsum(part) * (exact / part.sum() if part.sum() else 1.0))
-            total += exact
-        u, s = np.concatenate(us), np.concatenate(ss)
+        """``(u_k, s_k)``: the arc length at sub-interval ends of every span.
+
+        Adaptive composite Gauss–Legendre quadrature, vectorised over spans: a span's
+        sub-intervals are halved until its integral changes by at most its share of
+        :data:`ARC_TOLERANCE_M`.
+        """
+        a, b = self.breaks_u[:-1], self.breaks_u[1:]
+        n_spans = a.size
+        tol = ARC_TOLERANCE_M / n_spans
+        done: list = [None] * n_spans
+        active = np.arange(n_spans)
+        prev = self._gauss(a, b, 1).sum(axis=1)
+        m = 2
+        while active.size:
+            parts = self._gauss(a[active], b[active], m)
+            total = parts.sum(axis=1)
+            ok = (np.abs(total - prev) <= tol) | (m >= 4096)
+            for j, k in enumerate(active[ok]):
+                done[k] = (np.linspace(a[k], b[k], m + 1)[1:], parts[np.flatnonzero(ok)[j]])
+            active, prev, m = active[~ok], total[~ok], 2 * m
+        u = np.concatenate([a[:1], *[d[0] for d in done]])
+        s = np.concatenate([[0.0], np.cumsum(np.concatenate([d[1] for d in done]))])
         u.setflags(write=False)
         s.setflags(write=False)
         return u, s
+
+    def _gauss(self, a: np.ndarray, b: np.ndarray, m: int) -> np.ndarray:
+        """10-point Gauss–Legendre integrals of the speed on ``m`` equal sub-intervals of
+        each ``[a_k, b_k]``, shape ``(K, m)``."""
+        h = (b - a) / m
+        lo = a[:, None] + h[:, None] * np.arange(m)
+        nodes = lo[:, :, None] + h[:, None, None] * _GL_X
+        speed = self._speed(nodes.ravel()).reshape(nodes.shape)
+        return speed @ _GL_W * h[:, None]
 
     @property
     def length_m(self) -> float:
@@ -269,13 +275,22 @@ class CurveLane:
         kappa = np.divide(cross, sp**3, out=np.zeros_like(sp), where=sp > 1e-12)
         return c[:, 0].copy(), c[:, 1].copy(), theta, kappa
 
+    @cached_property
+    def _end_poses(self) -> np.ndarray:
+        """``(x, y, θ)`` at both ends, shape ``(2, 3)``, from the parameter domain's ends."""
+        c, c1, c2 = self._derivs(self.breaks_u[[0, -1]])
+        d = np.where(np.hypot(c1[:, 0], c1[:, 1])[:, None] > 1e-12, c1, c2)
+        out = np.column_stack([c, np.arctan2(d[:, 1], d[:, 0])])
+        out.setflags(write=False)
+        return out
+
     def start_pose(self) -> np.ndarray:
         """``(x, y, θ)`` at the lane start."""
-        return np.array([v[0] for v in self.evaluate(0.0)[:3]])
+        return self._end_poses[0].copy()
 
     def end_pose(self) -> np.ndarray:
         """``(x, y, θ)`` at the lane end."""
-        return np.array([v[0] for v in self.evaluate(self.length_m)[:3]])
+        return self._end_poses[1].copy()
 
     @cached_property
     def break_s(self) -> np.ndarray:
@@ -334,15 +349,17 @@ class CurveLane:
     @cached_property
     def max_abs_sharpness_1pm2(self) -> float:
         """``max |dκ/ds|``, by differences of ``κ`` on the curvature grid (within spans)."""
-        best = 0.0
-        for a, b in zip(self.break_s[:-1], self.break_s[1:]):
-            if self.shape == "polyline":
-                continue
-            s = np.linspace(a, b, max(2, math.ceil((b - a) / CURVATURE_STEP_M)) + 1)
-            s = np.clip(s, a + 1e-9 * (b - a), b - 1e-9 * (b - a))
-            k = self.evaluate(s)[3]
-            best = max(best, float(np.max(np.abs(np.diff(k) / np.diff(s)))))
-        return best
+        if self.shape == "polyline":
+            return 0.0
+        a, b = self.break_s[:-1], self.break_s[1:]
+        n = np.maximum(2, np.ceil((b - a) / CURVATURE_STEP_M).astype(int)) + 1
+        span = np.repeat(np.arange(a.size), n)
+        frac = np.concatenate([np.linspace(0, 1, k) for k in n])
+        eps = 1e-9 * (b - a)[span]
+        s = np.clip(a[span] + frac * (b - a)[span], a[span] + eps, b[span] - eps)
+        k = self.evaluate(s)[3]
+        same = span[1:] == span[:-1]
+        return float(np.max(np.abs(np.diff(k)[same] / np.diff(s)[same]), initial=0.0))
 
     @property
     def is_straight(self) -> bool:

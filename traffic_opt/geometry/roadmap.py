@@ -324,12 +324,46 @@ class Roadmap:
         return cls._imported(parts, path, kink_tolerance_rad, warn)
 
     @classmethod
+    def from_lif(cls, source: str | os.PathLike | Mapping[str, Any], *,
+                 vehicle_type: str | None = None, layout: str | None = None,
+                 join_tolerance_m: float = 1e-3,
+                 kink_tolerance_rad: float = KINK_TOLERANCE_RAD, warn: bool = True) -> Roadmap:
+        """Import one layout of a VDA LIF document for one vehicle type (see :mod:`.lif`).
+
+        Schema errors are warnings (in :attr:`import_report`, and issued as
+        :class:`~.imports.LayoutWarning` with ``warn``); what cannot be imported (e.g. a
+        trajectory missing its nodes by more than ``join_tolerance_m``) is a
+        :class:`~traffic_opt.errors.ProblemError` naming the element's JSON path.
+        """
+        from .lif import lif_parts
+
+        parts = lif_parts(source, vehicle_type=vehicle_type, layout=layout,
+                          join_tolerance_m=join_tolerance_m,
+                          kink_tolerance_rad=kink_tolerance_rad)
+        where = source if not isinstance(source, Mapping) else None
+        return cls._imported(parts, where, kink_tolerance_rad, warn)
+
+    def to_lif(self, path: str | os.PathLike | None = None, *,
+               vehicle_type: str = "traffic_opt_vehicle", tolerance_m: float = 1e-4,
+               indent: int | None = 2) -> dict:
+        """This roadmap as a LIF 1.0 document (one layout, one vehicle type; it validates
+        against the LIF schema). Drawn lanes keep their NURBS exactly; clothoids become
+        cubic B-splines within ``tolerance_m`` of them. Also written to ``path`` if given.
+        """
+        from .lif import lif_document
+
+        doc = lif_document(self, vehicle_type=vehicle_type, tolerance_m=tolerance_m)
+        if path is not None:
+            Path(path).write_text(json.dumps(doc, indent=indent))
+        return doc
+
+    @classmethod
     def _imported(cls, parts: dict, path, kink_tolerance_rad: float, warn: bool) -> Roadmap:
         report = parts.pop("import_report")
         try:
             rm = cls(**parts)
         except ProblemError as exc:
-            raise exc.in_file(str(path)) from None
+            raise (exc.in_file(str(path)) if path is not None else exc) from None
         report = replace(report, kinks=rm.kinks(kink_tolerance_rad))
         object.__setattr__(rm, "import_report", report)
         if warn:
