@@ -1,9 +1,9 @@
-"""Command line: ``python -m traffic_opt {demo,solve,verify,scenario,simulate}``, also
+"""Command line: ``python -m traffic_opt {demo,solve,verify,scenario,simulate,import-layout}``, also
 installed as the ``traffic-opt`` console script.
 
 One module per subcommand (:mod:`.demo`, :mod:`.solve`, :mod:`.verify`, :mod:`.scenario`,
-:mod:`.simulate`); what they share is in :mod:`.common`. Every option and output path is
-checked before any work starts.
+:mod:`.simulate`, :mod:`.layout` for ``import-layout``); what they share is in
+:mod:`.common`. Every option and output path is checked before any work starts.
 
 Exit codes
 ----------
@@ -30,7 +30,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InfeasibleError, ProblemError, SolverError
-from . import demo, scenario, simulate, solve, verify
+from . import demo, layout, scenario, simulate, solve, verify
 from .common import (
     EXIT_BAD_INPUT,
     EXIT_INCOMPLETE,
@@ -50,7 +50,7 @@ __all__ = [
     "main",
 ]
 
-_SUBCOMMANDS = (demo, solve, verify, scenario, simulate)
+_SUBCOMMANDS = (demo, solve, verify, scenario, simulate, layout)
 
 
 def build_parser() -> Parser:
