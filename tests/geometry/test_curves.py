@@ -162,3 +162,22 @@ def test_lane_speed_limit_and_kinks_in_the_segments():
     np.testing.assert_allclose(sp.v_max_mps[at_kink], 0.2)
     np.testing.assert_allclose(sp.v_max_mps[on_ab & ~at_kink], 0.5)
     np.testing.assert_allclose(sp.v_max_mps[b[:-1] >= 2 * math.sqrt(5)], 1.0)
+
+
+def test_clothoid_lane_speed_limit_round_trips():
+    """A straight g1 lane of 10 m with v_max 0.3 m/s: every segment capped at 0.3 m/s."""
+    doc = {
+        "format": "traffic_opt.map/1",
+        "nodes": [
+            {"id": "a", "x": 0, "y": 0, "theta": 0},
+            {"id": "b", "x": 10, "y": 0, "theta": 0},
+        ],
+        "lanes": [{"id": "ab", "from": "a", "to": "b", "v_max": 0.3}],
+    }
+    rm = Roadmap.from_json(doc)
+    assert rm.to_json()["lanes"][0]["v_max"] == 0.3
+    sp = segment_route(rm, shortest_route(rm, "a", "b"))
+    np.testing.assert_array_equal(sp.v_max_mps, 0.3)
+    doc["lanes"][0]["v_max"] = -1
+    with pytest.raises(ProblemError, match=r"lanes\[0\].v_max"):
+        Roadmap.from_json(doc)

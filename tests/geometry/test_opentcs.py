@@ -168,3 +168,51 @@ def test_plan_on_demo_passes_the_plane_check(demo):
             touching = (path.bounds_m[:-1] <= k + 1e-9) & (path.bounds_m[1:] >= k - 1e-9)
             assert np.all(path.v_max_mps[touching] <= 0.2 + 1e-12)
     assert math.isclose(max(p.v_max_mps.max() for p in sc.paths), 1.0)  # maxVelocity 1 m/s
+
+
+SMALL = """<?xml version="1.0" encoding="UTF-8"?>
+<model version="7.0.0" name="small">
+  <point name="A" positionX="0" positionY="0"/>
+  <point name="B" positionX="3000" positionY="4000"/>
+  <point name="C" positionX="3000" positionY="10000"/>
+  <path name="A-B" sourcePoint="A" destinationPoint="B" length="5000" maxVelocity="800"
+        maxReverseVelocity="300" locked="false"><pathLayout connectionType="DIRECT"/></path>
+  <path name="B-C" sourcePoint="B" destinationPoint="C" length="8000" maxVelocity="1000"
+        maxReverseVelocity="0" locked="false">
+    <pathLayout connectionType="POLYPATH"><controlPoint x="100" y="-80"/></pathLayout>
+  </path>
+  <path name="C-A" sourcePoint="C" destinationPoint="A" length="1" maxVelocity="1000"
+        locked="true"><pathLayout connectionType="DIRECT"/></path>
+  <path name="C-B" sourcePoint="C" destinationPoint="B" length="6000" maxVelocity="0"
+        locked="false"><pathLayout connectionType="DIRECT"/></path>
+  <location name="dock" positionX="3000" positionY="10000" type="T"><link point="C"/></location>
+  <block name="S" type="SINGLE_VEHICLE_ONLY"><member name="B"/></block>
+  <block name="D" type="SAME_DIRECTION_ONLY"><member name="A-B"/><member name="B-C"/></block>
+  <visualLayout name="V" scaleX="50.0" scaleY="50.0"/>
+</model>
+"""
+
+
+def test_small_model_by_hand(tmp_path):
+    """B-C is a polyline through (5, 4) m (control point (100, -80) × 50 mm, y flipped):
+    legs of 2 m and √(4 + 36) m. A-B is straight, 5 m, declared 5 m (no warning); B-C is
+    declared 8 m, drawn 2 + √40 = 8.325 m (4.1 %, within 10 %)."""
+    f = tmp_path / "small.xml"
+    f.write_text(SMALL)
+    rm = Roadmap.from_opentcs(f)
+    rep = rm.import_report
+    assert [ln.id for ln in rm.lanes] == ["A-B", "B-C"]
+    ab, bc = rm.lanes
+    assert ab.length_m == pytest.approx(5.0, abs=1e-12) and ab.v_max_mps == 0.8
+    assert bc.length_m == pytest.approx(2 + math.sqrt(40), abs=1e-12)
+    np.testing.assert_allclose(bc.points_m[1], [5.0, 4.0])
+    np.testing.assert_allclose(bc.kinks_s, [2.0])  # the vertex turns by more than 5°
+    assert rep.warnings == ()
+    assert rep.dropped["locked paths"] == ("path[name='C-A']",)
+    assert rep.dropped["paths without forward travel"] == ("path[name='C-B']",)
+    assert rep.dropped["reverse travel"] == ("path[name='A-B']",)
+    assert rep.dropped["SAME_DIRECTION_ONLY blocks"] == ("block[name='D']",)
+    assert rm.blocks == {"S": ("A-B", "B-C")}  # a point member: the lanes at the point
+    assert rm.locations == {"dock": ("C",)}
+    # the arrival at B turns from atan2(4, 3) to 0 (53°), the vertex by atan2(6, -2) (108°)
+    assert rep.kinks == 2
