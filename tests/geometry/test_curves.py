@@ -2,9 +2,14 @@
 independent method, and their flow through the map/1 format and the segmentation."""
 
 import math
+from itertools import pairwise
 
 import numpy as np
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
+from scipy.integrate import quad
+from scipy.interpolate import BSpline
 
 from traffic_opt.errors import ProblemError
 from traffic_opt.geometry import Roadmap, segment_route, shortest_route
@@ -181,3 +186,43 @@ def test_clothoid_lane_speed_limit_round_trips():
     doc["lanes"][0]["v_max"] = -1
     with pytest.raises(ProblemError, match=r"lanes\[0\].v_max"):
         Roadmap.from_json(doc)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    pts=st.lists(st.tuples(st.floats(-20, 20), st.floats(-20, 20)), min_size=4, max_size=6).filter(
+        lambda p: math.dist(p[0], p[-1]) > 0.5
+    ),
+    w=st.lists(st.floats(0.3, 3.0), min_size=6, max_size=6),
+)
+# found by hypothesis: the curve runs back and forth on a line (cusps, speed 0 inside a
+# span), where one agreement of two quadrature levels was a coincidence 8e-7 m off
+@example(
+    pts=[(1.0, 0.0), (0.0, 0.0), (1.0, 0.0), (1.0, 0.0), (0.0, 0.0)],
+    w=[1.8984375, 1.0, 0.5, 1.875, 1.0, 1.0],
+)
+def test_random_nurbs_against_scipy_quad(pts, w):
+    """Any cubic NURBS (random points and weights): the arc length agrees with
+    ``scipy.integrate.quad`` of the speed of an independently built rational curve, and
+    ``evaluate`` is an arc-length parametrisation (chords of 1e-4 of the length have the
+    length of their arc to second order)."""
+    n = len(pts)
+    knots = np.concatenate([[0.0] * 4, np.linspace(0, 1, n - 2)[1:-1], [1.0] * 4])
+    lane = CurveLane.nurbs("r", "a", "b", pts, w[:n], knots, 3)
+    p, wt = np.array(pts), np.array(w[:n])
+    num = BSpline(knots, p * wt[:, None], 3)
+    den = BSpline(knots, wt, 3)
+
+    def speed(u):  # d/du (num / den), by the quotient rule
+        c1 = (num.derivative()(u) * den(u) - num(u) * den.derivative()(u)) / den(u) ** 2
+        return float(np.hypot(*c1))
+
+    spans = np.unique(knots)
+    ref = sum(quad(speed, a, b, epsabs=1e-11, limit=200)[0] for a, b in pairwise(spans))
+    assert lane.length_m == pytest.approx(ref, rel=1e-8, abs=1e-8)
+    s = np.linspace(0, lane.length_m, 6)[1:-1]
+    h = 1e-4 * lane.length_m
+    x0, y0, _, k = lane.evaluate(s)
+    x1, y1, _, _ = lane.evaluate(s + h)
+    chord = np.hypot(x1 - x0, y1 - y0)
+    np.testing.assert_allclose(chord, h, rtol=1e-6 + np.max(np.abs(k)) ** 2 * h**2)

@@ -14,8 +14,10 @@ Guarantees.
   ``A`` and ``w`` (``C' = (A' − w' C) / w``, ``C'' = (A'' − 2 w' C' − w'' C) / w``,
   ``κ = (x' y'' − y' x'') / |C'|³``).
 - The arc length is integrated by adaptive composite Gauss–Legendre quadrature span by
-  span (sub-intervals halved until the integral changes by less than the span's share of
-  :data:`ARC_TOLERANCE_M` per lane; the tests check it against ``scipy.integrate.quad``);
+  span (sub-intervals halved until the integral changes twice in a row by less than the
+  span's share of :data:`ARC_TOLERANCE_M` per lane; a span that does not converge in 4096
+  pieces, e.g. at a cusp, is finished by ``scipy.integrate.quad``; the tests check it against
+  ``scipy.integrate.quad``);
   the arc-length parametrisation ``u(s)`` inverts that table of ``s(u)`` with safeguarded
   Newton steps, vectorised.
 - Curvature bounds per piece (for the speed cap ``sqrt(a_lat / κ)``) are the maximum of
@@ -33,6 +35,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
+from scipy.integrate import quad
 from scipy.interpolate import BSpline
 
 from ..errors import ProblemError
@@ -54,6 +57,7 @@ __all__ = [
 # Gauss–Legendre nodes on [0, 1]: 10 points integrate a smooth span's speed to ~1e-15.
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(10)
 _GL_X, _GL_W = (_GL_X + 1) / 2, _GL_W / 2
+_MAX_PIECES = 4096  # per span; beyond, scipy.integrate.quad finishes the span
 
 
 def heading_jump(a_rad, b_rad):
@@ -216,14 +220,30 @@ class CurveLane:
         done: list = [None] * n_spans
         active = np.arange(n_spans)
         prev = self._gauss(a, b, 1).sum(axis=1)
+        prev_step = np.full(n_spans, np.inf)
         m = 2
         while active.size:
             parts = self._gauss(a[active], b[active], m)
             total = parts.sum(axis=1)
-            ok = (np.abs(total - prev) <= tol) | (m >= 4096)
-            for j, k in enumerate(active[ok]):
-                done[k] = (np.linspace(a[k], b[k], m + 1)[1:], parts[np.flatnonzero(ok)[j]])
-            active, prev, m = active[~ok], total[~ok], 2 * m
+            step = np.abs(total - prev)
+            # two successive agreements: a cusp (zero speed) can make one by chance
+            ok = ((step <= tol) & (prev_step <= 10 * tol)) | (m >= _MAX_PIECES)
+            for j in np.flatnonzero(ok):
+                k = active[j]
+                part = parts[j]
+                if m >= _MAX_PIECES:  # not converged: scipy's adaptive quad sets the total
+                    exact = quad(
+                        lambda x: float(self._speed(np.array([x]))[0]),
+                        a[k],
+                        b[k],
+                        epsabs=tol,
+                        epsrel=0.0,
+                        limit=500,
+                    )[0]
+                    part = part * (exact / part.sum()) if part.sum() > 0 else part
+                done[k] = (np.linspace(a[k], b[k], m + 1)[1:], part)
+            active, prev, prev_step = active[~ok], total[~ok], step[~ok]
+            m *= 2
         u = np.concatenate([a[:1], *[d[0] for d in done]])
         s = np.concatenate([[0.0], np.cumsum(np.concatenate([d[1] for d in done]))])
         u.setflags(write=False)
