@@ -1,9 +1,9 @@
-"""Command line: ``python -m traffic_opt {demo,solve,verify,scenario,simulate,vda5050}``, also
-installed as the ``traffic-opt`` console script.
+"""Command line: ``python -m traffic_opt {demo,solve,verify,scenario,simulate,import-layout,
+vda5050}``, also installed as the ``traffic-opt`` console script.
 
 One module per subcommand (:mod:`.demo`, :mod:`.solve`, :mod:`.verify`, :mod:`.scenario`,
-:mod:`.simulate`, :mod:`.vda5050`); what they share is in :mod:`.common`. Every option and
-output path is checked before any work starts.
+:mod:`.simulate`, :mod:`.layout` for ``import-layout``, :mod:`.vda5050`); what they share is
+in :mod:`.common`. Every option and output path is checked before any work starts.
 
 Exit codes
 ----------
@@ -32,7 +32,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InfeasibleError, ProblemError, SolverError
-from . import demo, scenario, simulate, solve, vda5050, verify
+from . import demo, layout, scenario, simulate, solve, vda5050, verify
 from .common import (
     EXIT_BAD_INPUT,
     EXIT_INCOMPLETE,
@@ -52,7 +52,7 @@ __all__ = [
     "main",
 ]
 
-_SUBCOMMANDS = (demo, solve, verify, scenario, simulate, vda5050)
+_SUBCOMMANDS = (demo, solve, verify, scenario, simulate, layout, vda5050)
 
 
 def build_parser() -> Parser:
