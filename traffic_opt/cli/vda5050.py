@@ -283,9 +283,9 @@ def run_vehicles(args) -> int:
 
 
 def run_master(args) -> int:
+    from ..tms import TMS
     from ..vda5050 import OrderSettings
     from ..vda5050.master import MasterControl
-    from ..tms import TMS
 
     _logging(args.verbose)
     sc, its = fleet_scenario(args)
