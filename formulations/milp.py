@@ -157,6 +157,12 @@ class MILP(Formulation):
     kinematic
         Add the kinematic rows of ``lp`` for vehicles that carry ``a_max`` (default, as in
         ``lp``); ``False`` gives the exact optimum of the paper's problem.
+    max_solutions
+        Stop the search after this many improving solutions (HiGHS's
+        ``mip_max_improving_sols``; ``None``: no such limit). ``1`` asks for any feasible
+        order, as fast as the search finds one: the TMS's last resort when no candidate order
+        is feasible; the result then has status ``time_limit`` (not proven optimal) unless
+        the first solution is proven optimal.
     time_limit_s
         Wall-clock budget of the MILP search; when it runs out the verified incumbent is
         returned with status ``time_limit`` and its ``mip_gap``. The heuristic-order and
@@ -182,6 +188,7 @@ class MILP(Formulation):
         kinematic: bool = True,
         start: str = "improve",
         mip_gap: float = 1e-4,
+        max_solutions: int | None = None,
         time_limit_s: float | None = None,
         diagnose: bool = True,
         verbose: bool = False,
@@ -192,6 +199,12 @@ class MILP(Formulation):
         self.kinematic = kinematic
         self.start = start
         self.mip_gap = mip_gap
+        if max_solutions is not None and not (
+                isinstance(max_solutions, int) and not isinstance(max_solutions, bool)
+                and max_solutions >= 1):
+            raise ProblemError(f"must be None or an integer >= 1, got {max_solutions!r}",
+                               "max_solutions")
+        self.max_solutions = max_solutions
         self.diagnose = diagnose
 
     def _solve(self, problem: Problem, *, warm_start=None, order=None) -> Schedule:
@@ -334,7 +347,8 @@ class MILP(Formulation):
             y = (incumbent.order_first == veh[:, 0]).astype(float) if veh.size else np.zeros(0)
             start = np.concatenate((np.maximum(incumbent.x - lo, 0.0), y))
         return dataclasses.replace(prog, mip_rel_gap=0.0,
-                                   mip_abs_gap=float(self.mip_gap) * free, start=start)
+                                   mip_abs_gap=float(self.mip_gap) * free, start=start,
+                                   mip_max_solutions=self.max_solutions)
 
     def _diagnosis(self, problem: Problem, order, head: str, which: str) -> InfeasibleError:
         """The MILP's infeasibility in terms of vehicles and zones: ``head``, then the

@@ -37,8 +37,9 @@ class LinearProgram:
     """minimise ``c @ x`` s.t. ``row_lo ≤ A x ≤ row_hi``, ``lo ≤ x ≤ hi``, some x integer.
 
     For a MIP, ``mip_rel_gap``/``mip_abs_gap`` are the gaps at which the search may stop
-    (``None``: the solver's default) and ``start`` a feasible point to start from (a MIP
-    start; backends that cannot use one ignore it).
+    (``None``: the solver's default), ``mip_max_solutions`` the number of improving
+    solutions after which it stops (``None``: no such limit) and ``start`` a feasible point
+    to start from (a MIP start; backends that cannot use one ignore it).
     """
 
     c: np.ndarray
@@ -50,6 +51,7 @@ class LinearProgram:
     integer: np.ndarray | None = None  # boolean mask of integer columns
     mip_rel_gap: float | None = None
     mip_abs_gap: float | None = None
+    mip_max_solutions: int | None = None
     start: np.ndarray | None = None
 
     @property

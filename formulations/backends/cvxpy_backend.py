@@ -55,6 +55,8 @@ def _solve(program: LinearProgram, solver: str, time_limit_s, verbose) -> Linear
         for name in ("mip_rel_gap", "mip_abs_gap"):
             if getattr(program, name) is not None:
                 opts[name] = float(getattr(program, name))
+        if program.mip_max_solutions is not None:
+            opts["mip_max_improving_sols"] = int(program.mip_max_solutions)
     t1 = time.perf_counter()
     try:
         prob.solve(solver=solver, verbose=verbose, **opts)

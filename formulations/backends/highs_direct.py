@@ -24,6 +24,8 @@ _STATUS = {
     highspy.HighsModelStatus.kTimeLimit: Status.TIME_LIMIT,
     highspy.HighsModelStatus.kIterationLimit: Status.TIME_LIMIT,
     highspy.HighsModelStatus.kInterrupt: Status.TIME_LIMIT,
+    # stopped at LinearProgram.mip_max_solutions: an incumbent, not proven optimal
+    highspy.HighsModelStatus.kSolutionLimit: Status.TIME_LIMIT,
 }
 
 
@@ -84,6 +86,8 @@ def solve(program: LinearProgram, *, time_limit_s=None, verbose=False) -> Linear
             h.setOptionValue("mip_rel_gap", float(program.mip_rel_gap))
         if program.mip_abs_gap is not None:
             h.setOptionValue("mip_abs_gap", float(program.mip_abs_gap))
+        if program.mip_max_solutions is not None:
+            h.setOptionValue("mip_max_improving_sols", int(program.mip_max_solutions))
     # The array overload of passModel: numpy buffers go straight in (assigning the fields of
     # a HighsLp copies element by element, 4x slower on the 30-AGV jam).
     h.passModel(

@@ -295,3 +295,24 @@ def test_start_orders_and_the_mip_start():
         problem, "lp", ordering="heuristic").objective * (1 + 1e-9)
     with pytest.raises(to.ProblemError, match="start"):
         MILP(start="best").solve(problem)
+
+
+@pytest.mark.parametrize("backend", ["direct", "highs"])
+def test_max_solutions_stops_at_a_verified_order_no_better_than_the_optimum(backend):
+    """``max_solutions=1`` (the TMS's last resort) returns a verified schedule whose mean
+    travel time is at least the brute-force optimum; with no limit it is the optimum."""
+    problem = small_problem("lanes5_3")
+    best = brute_force(problem)
+    first = MILP(backend=backend, max_solutions=1, start="heuristic", cutoff=False,
+                 kinematic=False).solve(problem)
+    assert first.ok and first.status in (to.Status.OPTIMAL, to.Status.TIME_LIMIT)
+    assert to.verify(problem, first).ok
+    assert first.objective >= best * (1 - REL)
+    full = MILP(backend=backend, kinematic=False).solve(problem)
+    assert full.objective == pytest.approx(best, rel=REL)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "1"])
+def test_max_solutions_must_be_a_positive_integer(bad):
+    with pytest.raises(to.ProblemError, match="max_solutions"):
+        MILP(max_solutions=bad)

@@ -78,7 +78,7 @@ def first_ticks():
 
     tms.plan = keep
     res = Simulation(layout, make_tasks(layout, 10, seed=2), 10, tms=tms,
-                     config=SimConfig(t_max_s=12.0, record_every_s=None)).run()
+                     config=SimConfig(t_max_s=30.0, record_every_s=None)).run()
     return res, problems
 
 
@@ -92,7 +92,7 @@ def test_a_tick_without_a_feasible_candidate_fails_and_a_later_one_takes_the_mil
     ticks = res.ticks
     assert not ticks[0].ok and "in the background" in ticks[0].message
     ok = [k for k, r in enumerate(ticks) if r.ok]
-    assert ok, "no tick found a plan within 12 s"
+    assert ok, "no tick found a plan within 30 s"
     assert all(not r.ok for r in ticks[:ok[0]])
     # the failed ticks kept the vehicles at rest, so the first plan starts from the gates
     # and every tick after it succeeds

@@ -212,9 +212,10 @@ class TMS:
 
     @property
     def ordering(self) -> OrderCascade:
-        """The crossing-order cascade of a tick (``order_rule``; the MILP within three
-        periods, in the background past the tick's deadline, see :meth:`plan`)."""
-        return OrderCascade(self.order_rule, milp_time_limit_s=max(3 * self.period_s, 0.15))
+        """The crossing-order cascade of a tick (``order_rule``; the MILP, to its first
+        solution, within ten periods, in the background past the tick's deadline, see
+        :meth:`plan`)."""
+        return OrderCascade(self.order_rule, milp_time_limit_s=max(10 * self.period_s, 0.5))
 
     @property
     def builder(self) -> HorizonBuilder:

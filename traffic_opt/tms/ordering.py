@@ -137,6 +137,8 @@ class OrderCascade:
         is left of the tick) lowers :attr:`milp_time_limit_s`; below
         :data:`MIN_MILP_S` the MILP is not started. HiGHS is called directly: through
         cvxpy, the first call of a process would spend about 0.4 s importing cvxpy alone.
+        The search stops at its first solution (``max_solutions=1``): any feasible order
+        ends the wait, and the order search improves it from the next tick on.
         """
         limit = self.milp_time_limit_s
         if time_limit_s is not None:
@@ -146,7 +148,8 @@ class OrderCascade:
         why = "it found none within its time limit"
         try:
             exact = api.solve(problem, "milp", fallback=False, diagnose=False,  # not read
-                              time_limit_s=limit, kinematic=kinematic, backend="direct")
+                              time_limit_s=limit, kinematic=kinematic, backend="direct",
+                max_solutions=1, start="heuristic")
         except InfeasibleError:
             return None, "it proves that none exists"
         except SolverError as exc:

@@ -419,8 +419,8 @@ class MasterControl:
                     key = (
                         self.ids[a],
                         self.ids[b],
-                        id(vs[a].itinerary),
-                        id(vs[b].itinerary),
+                        vs[a].itinerary.key,
+                        vs[b].itinerary.key,
                         fa,
                         fb,
                     )
