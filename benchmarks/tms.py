@@ -16,17 +16,21 @@ closed loop whose plans stay within a_max and j_max; its ``optimal`` column coun
 whose plan the verifier found within the limits (the others are ``limits_exceeded``).
 
 ``--disturbances RATE`` adds seeded stops and slow-downs to the jam (``random_disturbances``,
-seed 0). A disturbance brakes harder than a_max itself (a stop ramps the plan clock from 1 to
-0 over 1 s: up to 2.25 m/s² at 1.5 m/s), so ticks that plan from such a state cannot all be
-within the limits.
+seed 0). A disturbance is an emergency: the vehicle may brake at up to a_brake = 2.5 m/s²
+(with ``--ideal``, a stop ramps the plan clock from 1 to 0 over 1 s: up to 2.25 m/s² at
+1.5 m/s), so ticks that plan from such a state cannot all be within the limits.
+
+The vehicles are physical (:class:`traffic_opt.sim.PhysicalVehicle`): they drive within
+a_max = 1 m/s² and j_max = 2 m/s³ and lag behind a plan that asks for more; ``--ideal``
+executes every plan exactly, as the paper's simulation does.
 
 ``--mission N`` runs a pallet mission instead (the Fig. 5 setting: ``N`` AGVs, 10 pallets,
 seed 0, no disturbances), once with the default TMS and once with the drivable one, and
-prints the mission time, tick times and how many ticks were within the limits, and the peak
-|a| the vehicles actually drove (sampled every 0.1 s) with the share of samples over
-a_max = 1 m/s². Itineraries
-there have several legs joined by dwells, and every new assignment starts a new itinerary
-that has no continuation yet.
+prints per run: mission time, mean and max lag (``t − τ``, s), the peak |a| and |j| the
+vehicles drove (every 0.1 s step) and the share of vehicle-steps over a_max and j_max, the
+ticks (within the limits, failed) and their median and p90 times. Itineraries there have
+several legs joined by dwells, and every new assignment starts a new itinerary that has no
+continuation yet.
 """
 
 from __future__ import annotations
@@ -44,7 +48,7 @@ from ._timing import machine
 
 
 def run(formulation: str, smoother: str, n_agvs: int, t_max_s: float, plane_check=True,
-        drivable=False, disturbances: float = 0.0):
+        drivable=False, disturbances: float = 0.0, ideal: bool = False):
     sc = warehouse_jam(n_agvs)
     its = {vid: Itinerary((p,)) for vid, p in zip(sc.ids, sc.paths)}
     if drivable:
@@ -56,33 +60,46 @@ def run(formulation: str, smoother: str, n_agvs: int, t_max_s: float, plane_chec
     dist = random_disturbances(sc.ids, t_max_s, seed=0, rate_per_min=disturbances) \
         if disturbances > 0 else None
     res = Simulation.from_itineraries(sc.roadmap, its, tms=tms, disturbances=dist,
-                                      config=SimConfig(t_max_s=t_max_s, record_every_s=None)
-                                      ).run()
+                                      config=SimConfig(t_max_s=t_max_s, record_every_s=None,
+                                                       ideal=ideal)).run()
     ticks = [r for r in res.ticks if r.n_vehicles]
     return res, ticks
 
 
-def mission(n_agvs: int, pallets: int = 10, seed: int = 0) -> None:
-    """Default and drivable TMS on one pallet mission (no disturbances)."""
+def mission(n_agvs: int, pallets: int = 10, seed: int = 0, ideal: bool = False) -> None:
+    """Default and drivable TMS on one pallet mission (no disturbances), physical vehicles
+    (or ``ideal``: every plan executed exactly)."""
     from traffic_opt.sim import make_tasks, mission_layout
 
     layout = mission_layout(n_agvs, n_aisles=10, n_loading_gates=4)
     tasks = make_tasks(layout, pallets, seed=seed)
-    print(f"pallet mission: {n_agvs} AGVs, {pallets} pallets, seed {seed}, no disturbances")
-    print(f"{'TMS':12} {'ticks':>5} {'within limits':>13} {'failed':>6} {'median ms':>9} "
-          f"{'max ms':>8} {'mission s':>9} {'collisions':>10} {'peak |a|':>8} {'>a_max':>7}")
+    execution = "ideal execution" if ideal else "physical vehicles"
+    print(f"pallet mission: {n_agvs} AGVs, {pallets} pallets, seed {seed}, no disturbances, "
+          f"{execution}")
+    print(MISSION_HEADER)
     for name, tms in (("default", TMS(layout.roadmap)),
                       ("drivable", TMS.drivable(layout.roadmap))):
         res = Simulation(layout, tasks, n_agvs, tms=tms,
-                         config=SimConfig(t_max_s=3600.0, record_every_s=0.1)).run()
-        ticks = [r for r in res.ticks if r.n_vehicles]
-        tot = np.array([r.total_s for r in ticks]) * 1e3
-        acc = np.abs(np.array([row[-1] for row in res.positions]))
-        over = 100 * np.mean(acc > tms.a_max_mps2 * (1 + 1e-6))
-        print(f"{name:12} {len(ticks):5d} {sum(r.status == 'optimal' for r in ticks):13d} "
-              f"{res.failed_ticks:6d} {np.median(tot):9.2f} {tot.max():8.1f} "
-              f"{res.mission_time_s:9.1f} {len(res.monitor.collisions):10d} "
-              f"{acc.max():8.2f} {over:6.1f}%")
+                         config=SimConfig(t_max_s=3600.0, record_every_s=None,
+                                          ideal=ideal)).run()
+        print(mission_line(name, res))
+
+
+MISSION_HEADER = (f"{'TMS':9} {'execution':9} {'mission s':>9} {'lag mean':>8} {'lag max':>7} "
+                  f"{'peak |a|':>8} {'peak |j|':>8} {'>a_max':>7} {'>j_max':>7} {'ticks':>5} "
+                  f"{'within':>6} {'failed':>6} {'median ms':>9} {'p90 ms':>7} "
+                  f"{'collisions':>10}")
+
+
+def mission_line(name: str, res) -> str:
+    """One row of the mission table (driven peaks and shares, lag in s, tick times in ms)."""
+    s = res.summary()
+    return (f"{name:9} {res.execution:9} {res.mission_time_s:9.1f} {s['mean_lag_s']:8.3f} "
+            f"{s['max_lag_s']:7.2f} {s['driven_peak_a_mps2']:8.2f} {s['driven_peak_j_mps3']:8.2f}"
+            f" {100 * s['a_over_share']:6.1f}% {100 * s['j_over_share']:6.1f}% "
+            f"{len(res.tick_times_s):5d} {s['within_limits_ticks']:6d} {res.failed_ticks:6d} "
+            f"{s['median_tick_ms']:9.2f} {s['p90_tick_ms']:7.2f} "
+            f"{len(res.monitor.collisions):10d}")
 
 
 def main(argv=None) -> None:
@@ -97,23 +114,28 @@ def main(argv=None) -> None:
                          "(random_disturbances, seed 0; default 0: none)")
     ap.add_argument("--mission", type=int, default=None, metavar="N",
                     help="a pallet mission with N AGVs instead of the jam (default and drivable)")
+    ap.add_argument("--ideal", action="store_true",
+                    help="execute every plan exactly (the paper's simulation); default: "
+                         "physical vehicles within a_max/j_max")
     args = ap.parse_args(argv)
     print(machine())
     if args.mission is not None:
-        mission(args.mission)
+        mission(args.mission, ideal=args.ideal)
         return
     print(f"closed loop on warehouse_jam({args.agvs}), smoother {args.smoother!r}, period 1 s, "
-          f"disturbances {args.disturbances:g} per vehicle and minute")
+          f"disturbances {args.disturbances:g} per vehicle and minute, "
+          f"{'ideal execution' if args.ideal else 'physical vehicles'}")
     print(f"{'formulation':17} {'ticks':>5} {'first ms':>9} {'median ms':>9} {'p90 ms':>8} "
           f"{'max ms':>8} {'zones':>6} {'build':>6} {'solve+v':>7} {'smooth':>6} {'failed':>6} "
-          f"{'mission s':>9} {'collisions':>10} {'optimal':>7}")
+          f"{'mission s':>9} {'collisions':>10} {'optimal':>7} {'lag mean':>8} {'lag max':>7} "
+          f"{'peak |a|':>8} {'>a_max':>7}")
     runs = [(f, True, False) for f in args.formulations.split(",")]
     if "lp" in args.formulations.split(","):
         runs[1:1] = [("lp", False, False), ("lp", True, True)]
     for f, plane, drivable in runs:
         t_max = args.t_max if args.t_max is not None else (3600.0 if f == "lp" else 10.0)
         res, ticks = run(f, args.smoother, args.agvs, t_max, plane, drivable,
-                         args.disturbances)
+                         args.disturbances, args.ideal)
         rest = ticks[1:] or ticks
         name = "lp drivable" if drivable else (f if plane else f"{f} (no plane)")
         tot = np.array([r.total_s for r in rest]) * 1e3
@@ -124,7 +146,9 @@ def main(argv=None) -> None:
               f"{med['build_s']:6.2f} {med['solve_s']:7.2f} {med['smooth_s']:6.2f} "
               f"{res.failed_ticks:6d} {res.mission_time_s:9.1f} "
               f"{len(res.monitor.collisions):10d} "
-              f"{sum(r.status == 'optimal' for r in ticks):7d}")
+              f"{sum(r.status == 'optimal' for r in ticks):7d} {res.mean_lag_s:8.3f} "
+              f"{res.max_lag_s:7.2f} {res.driven_peak_a_mps2:8.2f} "
+              f"{100 * res.a_over_share:6.1f}%")
     print("columns zones/build/solve+v/smooth: medians in ms; solve+v is Step 1 plus the "
           "verifier's checks of schedule and plan (the plane distance check included)")
     print("'no plane': TMS(plane_check=False), the verifier's continuous-time footprint "

@@ -343,16 +343,16 @@ def test_verify_names_the_bad_file(problem_file, tmp_path, capsys):
 def test_simulate_drivable_says_what_ran(tmp_path, capsys, monkeypatch):
     """fig5.png was titled "lp + paper" for --drivable, which runs lp with kinematic rows,
     the spline and the continuation; the console shows the peaks against the limits."""
-    import traffic_opt.plotting as plotting
+    import traffic_opt.sim.sweep as sweep
 
     figures = []
-    original = plotting.plot_mission_times
+    original = sweep.mission_figure
 
     def keep(*args, **kwargs):
         figures.append(original(*args, **kwargs))
         return figures[-1]
 
-    monkeypatch.setattr(plotting, "plot_mission_times", keep)
+    monkeypatch.setattr(sweep, "mission_figure", keep)
     out = tmp_path / "sim"
     assert main([*SIM, "--t-max", "8", "--drivable", "--disturbances", "0",
                  "--out", str(out)]) == 5

@@ -2,8 +2,13 @@
 
 Every option, the pipeline's names and every output path are checked before the first
 mission starts. Disturbances are on by default (``--disturbances 0`` turns them off); the
-console says so, and for every mission its ticks (failed ones, the longest) and the peak
-|a| and |j| planned and driven against the limits.
+console says so, and for every mission its ticks (failed ones, the longest), the peak
+|a| and |j| planned and driven against the limits, and the vehicles' lag.
+
+The vehicles are physical (within a_max/j_max, lagging behind a plan that asks for more;
+``--ideal``: every plan executed exactly). One mission per fleet size and seed
+(``--seeds``), serially or on Dask (``--workers``, ``--scheduler``); ``--compare`` runs the
+default and the drivable TMS physically and the default ideally, with a ``pipeline`` column.
 """
 
 from __future__ import annotations
@@ -59,6 +64,18 @@ def add_parser(sub) -> None:
                          "and TMS(continuation=True) (slower ticks, longer missions; a "
                          "disturbance can still make a vehicle brake harder); takes no other "
                          "--formulation or --smoother")
+    sm.add_argument("--seeds", type=seed_list, default=None,
+                    help="comma-separated seeds, one mission per fleet size and seed (default: "
+                         "--seed); missions.csv has a seed column, fig5.png the mean and spread")
+    sm.add_argument("--workers", type=integer(1), default=None,
+                    help="run the missions on a dask LocalCluster with this many workers "
+                         "(default: serially here)")
+    sm.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="run the missions on the dask cluster at this address")
+    sm.add_argument("--compare", action="store_true",
+                    help="run the default TMS and the drivable one, both with physical "
+                         "vehicles, and the default ideally executed (dashed): a pipeline "
+                         "column in missions.csv and one line each in fig5.png")
     sm.add_argument("--ideal", action="store_true",
                     help="execute every plan exactly, whatever it asks (the paper's "
                          "simulation); default: physical vehicles within a_max/j_max, which "
@@ -76,9 +93,32 @@ def add_parser(sub) -> None:
     sm.set_defaults(run=run)
 
 
+def seed_list(text: str) -> list[int]:
+    """An argparse type: comma-separated seeds >= 0, without repeats, in the order given."""
+    try:
+        seeds = list(dict.fromkeys(int(x) for x in text.split(",") if x.strip()))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated integers, got {text!r}") from None
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"seeds must be integers >= 0, got {text!r}")
+    return seeds
+
+
+def _pipelines(args) -> list[tuple[str, bool, bool]]:
+    """The (pipeline label, drivable, ideal) runs of the options."""
+    if not args.compare:
+        return [("", args.drivable, args.ideal)]
+    for option in ("drivable", "ideal"):
+        if getattr(args, option):
+            raise ProblemError("--compare runs both TMS variants and the ideal execution "
+                               f"itself (drop --{option})", f"--{option}")
+    return [("default", False, False), ("drivable", True, False), ("default", False, True)]
+
+
 def _pipeline(args) -> tuple[str, str, str]:
     """(formulation, smoother, title label), checked; ``--drivable`` fixes lp + spline."""
-    if args.drivable:
+    if args.drivable and not args.compare:
         for option, given, needed in (("--formulation", args.formulation, "lp"),
                                       ("--smoother", args.smoother, "spline")):
             if given not in (None, needed):
@@ -99,81 +139,89 @@ def run(args) -> int:
 
     from tqdm.auto import tqdm
 
-    from ..plotting import plot_mission_times
-    from ..sim import (
-        POSITION_COLUMNS,
-        SimConfig,
-        Simulation,
-        make_tasks,
-        mission_layout,
-        random_disturbances,
-    )
+    from ..sim import POSITION_COLUMNS
     from ..sim.checks import check_gate_spacing
-    from ..tms import TMS
+    from ..sim.sweep import MissionCase, build_mission, mission_figure, run_mission, run_missions
 
     sizes = args.agvs
     formulation, smoother, label = _pipeline(args)
+    pipelines = _pipelines(args)
+    seeds = args.seeds if args.seeds is not None else [args.seed]
     out = Path(args.out)
     if args.animate:
         try:
             check_output_file(args.animate, created=out)
         except argparse.ArgumentTypeError as exc:
             raise ProblemError(str(exc), "--animate") from None
+
+    def case(n: int, seed: int, name: str, drivable: bool, ideal: bool) -> MissionCase:
+        return MissionCase(n, seed, name, n_homes=sizes[-1], n_aisles=args.aisles,
+                           n_loading_gates=args.loading_gates, pallets=args.pallets,
+                           formulation=formulation, smoother=smoother, drivable=drivable,
+                           period_s=args.period, footprint_radius_m=FOOTPRINT_RADIUS_M,
+                           disturbances_per_min=args.disturbances, t_max_s=args.t_max,
+                           ideal=ideal)
+
+    cases = [case(n, seed, *p) for p in pipelines for n in sizes for seed in seeds]
     where = f"--agvs {sizes[-1]} with --aisles {args.aisles} and --loading-gates " \
             f"{args.loading_gates}"
     with renamed(n_aisles="--aisles", n_pallets="--pallets", n_homes="--loading-gates",
                  layout=where, period_s="--period", t_max_s="--t-max"):
-        layout = mission_layout(sizes[-1], n_aisles=args.aisles,
-                                n_loading_gates=args.loading_gates)
-        check_gate_spacing(layout, sizes[-1], FOOTPRINT_RADIUS_M)  # before the slow TMS
-        tasks = make_tasks(layout, args.pallets, seed=args.seed)
-        config = SimConfig(t_max_s=args.t_max, ideal=args.ideal)
+        # the strictest checks (the largest fleet), before the first mission runs
+        check_case = next(c for c in cases if c.n_agvs == sizes[-1])
+        from ..sim import mission_layout
 
-        def mission(n: int) -> Simulation:
-            ids = [f"agv{k}" for k in range(n)]
-            dist = random_disturbances(ids, args.t_max, seed=args.seed,
-                                       rate_per_min=args.disturbances) \
-                if args.disturbances > 0 else None
-            common = {"period_s": args.period, "footprint_radius_m": FOOTPRINT_RADIUS_M}
-            tms = TMS.drivable(layout.roadmap, **common) if args.drivable else \
-                TMS(layout.roadmap, formulation=formulation, smoother=smoother, **common)
-            return Simulation(layout, tasks, n, tms=tms, disturbances=dist, config=config,
-                              progress=True)
-
-        largest = mission(sizes[-1])  # the strictest checks, before the first mission runs
+        check_gate_spacing(mission_layout(sizes[-1], n_aisles=args.aisles,
+                                          n_loading_gates=args.loading_gates),
+                           sizes[-1], FOOTPRINT_RADIUS_M)  # before the slow TMS
+        check_sim, layout = build_mission(check_case)
     execution = "ideal execution (--ideal)" if args.ideal else "physical vehicles"
-    print(f"simulate: {label}, {execution}, TMS period {args.period:g} s; {args.pallets} pallets, "
-          f"{args.aisles} aisles, {args.loading_gates} loading gates, seed {args.seed}")
+    if args.compare:
+        label, execution = f"{label} vs drivable", "physical vehicles, and ideal (dashed)"
+    print(f"simulate: {label}, {execution}, TMS period {args.period:g} s; {args.pallets} "
+          f"pallets, {args.aisles} aisles, {args.loading_gates} loading gates, seed"
+          f"{'s' if len(seeds) > 1 else ''} {','.join(map(str, seeds))}")
     if args.disturbances > 0:
         default = " (the default)" if args.disturbances == DEFAULT_DISTURBANCES else ""
         print(f"disturbances: {args.disturbances:g} events per vehicle and minute{default}; "
               "--disturbances 0 turns them off")
     else:
         print("disturbances: none")
+    if args.workers or args.scheduler:
+        where = args.scheduler or f"a LocalCluster of {args.workers} workers"
+        print(f"running {len(cases)} missions on dask ({where})")
+        results = run_missions(cases, workers=args.workers, scheduler=args.scheduler)
+    else:
+        results = (run_mission(c, progress=True) for c in cases)
     out.mkdir(parents=True, exist_ok=True)
     rows, last, failed = [], None, []
+    head = ["pipeline"] * args.compare + ["n_agvs", "seed"]
     with open(out / "positions.csv", "w", newline="") as fh:
         pos = csv.writer(fh)
-        pos.writerow(["n_agvs", *POSITION_COLUMNS])
-        for n in tqdm(sizes, desc="missions", unit="run", disable=None):
-            sim = largest if n == sizes[-1] else mission(n)
-            result = sim.run()
-            rows.append(result.summary())
-            pos.writerows([(n, *r) for r in result.positions])
-            last = result
-            for line in _mission_lines(result, sim.tms, args.pallets, args.t_max):
+        pos.writerow([*head, *POSITION_COLUMNS])
+        for c, result in tqdm(zip(cases, results), total=len(cases), desc="missions",
+                              unit="run", disable=None):
+            key = [c.pipeline] * args.compare + [c.n_agvs, c.seed]
+            rows.append({**dict(zip(head, key)), **result.summary()})
+            pos.writerows([(*key, *r) for r in result.positions])
+            if last is None and c.n_agvs == sizes[-1]:
+                last = result  # the animation's: the largest fleet, first pipeline and seed
+            if args.compare or len(seeds) > 1:
+                what = f"{c.pipeline} TMS, {'ideal' if c.ideal else 'physical'}, " \
+                    if args.compare else ""
+                tqdm.write(f"{what}seed {c.seed}:")
+            for line in _mission_lines(result, check_sim.tms, args.pallets, args.t_max):
                 tqdm.write(line)
-            failed += [(n, r) for r in result.ticks if not r.ok]
+            failed += [(c.n_agvs, r) for r in result.ticks if not r.ok]
     keys = list(rows[0])
     with open(out / "missions.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, keys)
         w.writeheader()
         w.writerows(rows)
-    fig = plot_mission_times([r["n_agvs"] for r in rows], [r["mission_time_s"] for r in rows])
     noise = f"disturbances {args.disturbances:g}/min" if args.disturbances > 0 else \
         "no disturbances"
-    fig.axes[0].set_title(f"{args.pallets} pallets, {args.aisles} aisles, {label}, {noise}, "
-                          f"seed {args.seed}", fontsize=9)
+    fig = mission_figure(rows, f"{args.pallets} pallets, {args.aisles} aisles, {label}, "
+                               f"{noise}, seeds {','.join(map(str, seeds))}")
     fig.savefig(out / "fig5.png", dpi=150)
     print(f"wrote {out / 'missions.csv'}, {out / 'positions.csv'}, {out / 'fig5.png'}")
     if args.animate:
