@@ -203,3 +203,16 @@ def check_properties(plan, demands):
         assert veh.s_m == pytest.approx(float(plan(veh.tau_s)), abs=1e-6)
         prev_a, prev_s = veh.a_mps2, veh.s_m
     assert veh.s_m == pytest.approx(plan.s_end_m, abs=1e-6)
+
+
+def test_limits_and_config_are_checked():
+    from traffic_opt.sim import SimConfig
+
+    with pytest.raises(ProblemError, match="a_brake_mps2"):
+        VehicleLimits(1.0, 2.0, 0.5)
+    with pytest.raises(ProblemError, match="j_max_mps3"):
+        VehicleLimits(1.0, float("nan"))
+    with pytest.raises(ProblemError, match="vehicle"):
+        SimConfig(vehicle=1.0)
+    with pytest.raises(ProblemError, match="plan"):
+        PhysicalVehicle().step(0.1)

@@ -116,6 +116,8 @@ class SimConfig:
 
     def __post_init__(self):
         check_config(self)
+        if self.vehicle is not None and not isinstance(self.vehicle, VehicleLimits):
+            raise ProblemError(f"expected VehicleLimits or None, got {self.vehicle!r}", "vehicle")
 
 
 class _Agv:
