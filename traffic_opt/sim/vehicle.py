@@ -64,7 +64,7 @@ from ..trajectory import Trajectory
 __all__ = ["PhysicalVehicle", "VehicleLimits", "stop_profile"]
 
 _TOL = 1e-9
-_TARGETS = 13  # target accelerations tried per step (plus "keep a" and the stop)
+_TARGETS = 13  # evenly spread target accelerations (plus fine ones, gentle jerks, the stop)
 _SUB = 4  # look-ahead samples per step
 _SNAP_M = 1e-4  # at rest this close to a wait or the end, the vehicle is there
 
