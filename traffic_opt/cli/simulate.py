@@ -221,7 +221,8 @@ def run(args) -> int:
     noise = f"disturbances {args.disturbances:g}/min" if args.disturbances > 0 else \
         "no disturbances"
     fig = mission_figure(rows, f"{args.pallets} pallets, {args.aisles} aisles, {label}, "
-                               f"{noise}, seeds {','.join(map(str, seeds))}")
+                               f"{noise}, seed{'s' * (len(seeds) > 1)} "
+                               f"{','.join(map(str, seeds))}")
     fig.savefig(out / "fig5.png", dpi=150)
     print(f"wrote {out / 'missions.csv'}, {out / 'positions.csv'}, {out / 'fig5.png'}")
     if args.animate:
