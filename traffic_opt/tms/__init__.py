@@ -47,6 +47,12 @@ solves each candidate itself, and the tick then fails fast; the others get a las
 within ``order_budget_s`` (15 % of the period), the previous tick's order being tried first,
 so that the improvement carries over from tick to tick (issue 22).
 
+Two pipelines, one argument apart: ``TMS(roadmap, pipeline="paper")`` (the default) is the
+paper's pair, ``lp`` without kinematic rows and the ``paper`` smoother;
+``TMS(roadmap, pipeline="drivable")`` is ``lp`` with its kinematic rows, the ``spline``
+smoother and the continuation below. ``formulation=``/``smoother=`` (and the other options)
+override a pipeline's choice one by one.
+
 Drivable plans in the loop (``continuation=True``, with ``formulation_options={"kinematic":
 True}`` and the ``spline`` smoother): the previous plan's *continuation* (its remaining segment
 entry times) is kept feasible and preferred for every vehicle that is on its plan. Bounds are
@@ -68,10 +74,10 @@ Modules: :mod:`.itinerary` (:class:`Itinerary`), :mod:`.zones` (:func:`zone_tabl
 """
 
 from .itinerary import Itinerary
-from .manager import TMS
+from .manager import PIPELINES, TMS
 from .ordering import fcfs_order
 from .state import ActivePlan, TickRecord, VehicleState
 from .zones import zone_table
 
-__all__ = ["TMS", "ActivePlan", "Itinerary", "TickRecord", "VehicleState", "fcfs_order",
-           "zone_table"]
+__all__ = ["PIPELINES", "TMS", "ActivePlan", "Itinerary", "TickRecord", "VehicleState",
+           "fcfs_order", "zone_table"]

@@ -29,7 +29,18 @@ from .ordering import ORDER_RULES, BackgroundSearch, OrderCascade
 from .state import ActivePlan, TickRecord, VehicleState
 from .zones import zone_table
 
-__all__ = ["TMS"]
+__all__ = ["PIPELINES", "TMS"]
+
+#: The values of ``TMS(pipeline=...)``: what each sets when it is not given explicitly.
+PIPELINES = {
+    # the paper's pair: lp without kinematic rows, the paper's smoother
+    "paper": {"formulation": "lp", "smoother": "paper", "kinematic": False,
+              "continuation": False, "order_budget_share": 0.15},
+    # plans within a_max/j_max: lp with kinematic rows, the spline, the continuation, no
+    # order improvement (measured: it costs ticks within the limits, see TMS.drivable)
+    "drivable": {"formulation": "lp", "smoother": "spline", "kinematic": True,
+                 "continuation": True, "order_budget_share": 0.0},
+}
 
 
 class TMS:
@@ -39,11 +50,22 @@ class TMS:
     ----------
     roadmap
         The map the itineraries run on (a Warehouse is accepted).
+    pipeline
+        ``"paper"`` (default): the paper's pair, ``lp`` without its kinematic rows and the
+        ``paper`` smoother, no continuation, the order improvement on (``order_budget_s``
+        ``"auto"`` is 15 % of the period). ``"drivable"``: ``lp`` with its kinematic rows,
+        the ``spline`` smoother with a quarter of the period as its ``time_limit_s``,
+        ``continuation=True`` and the order improvement off (see :meth:`drivable` for what
+        was measured). ``formulation``, ``smoother``, ``formulation_options``,
+        ``smoother_options``, ``continuation`` and ``order_budget_s`` override the
+        pipeline's choice one by one. The default stays ``"paper"`` until the drivable
+        pipeline meets the jam's tick-time targets (``benchmarks.tms``, issue 21).
     formulation, smoother
-        Step-1 formulation and Step-2 smoother (names or instances), with their options.
-        The default is the paper's pair, ``lp`` + ``paper``; by name, ``lp`` runs here
-        without its kinematic rows unless ``formulation_options`` sets ``kinematic`` (the
-        rows need ``continuation``: see :meth:`drivable`).
+        Step-1 formulation and Step-2 smoother (names or instances), with their options;
+        ``None``: the pipeline's (``lp``; ``paper`` or ``spline``). By name, a formulation
+        with a ``kinematic`` parameter (``lp``, ``milp``) gets the pipeline's choice
+        (rows in ``"drivable"`` only) unless ``formulation_options`` sets ``kinematic``
+        (the rows need ``continuation``).
     period_s
         The re-planning period (the paper: 1 s). The TMS does not keep time itself; the
         caller calls :meth:`tick` every ``period_s`` (see :meth:`due`).
@@ -73,7 +95,8 @@ class TMS:
     continuation, continuation_weight, commit_s
         Keep the previous plan's *continuation* (its remaining segment entry times) feasible
         and preferred, for every vehicle that is on its plan (position and speed as
-        planned; a delayed vehicle is planned afresh). Opt-in; meant for
+        planned; a delayed vehicle is planned afresh). ``None``: the pipeline's (on in
+        ``"drivable"`` only). Meant for
         ``formulation_options={"kinematic": True}`` with the ``spline`` smoother, whose
         plans then stay within ``a_max``/``j_max`` tick after tick. Per such vehicle: the
         speed bounds (dynamic cap included) are widened to contain the continuation's
@@ -89,8 +112,9 @@ class TMS:
     order_budget_s
         Wall-clock budget per tick of the crossing-order improvement of a formulation with
         ``improves_order`` (``lp``: its ``budget_s``, capped to this): ``"auto"`` (default)
-        is 15 % of the period; ``None`` leaves the formulation's own budget (e.g. a
-        deterministic ``max_evaluations``, not cut short by the period); ``0`` turns the
+        is the pipeline's, 15 % of the period in ``"paper"``, 0 in ``"drivable"``;
+        ``None`` leaves the formulation's own budget (e.g. a deterministic
+        ``max_evaluations``, not cut short by the period); ``0`` turns the
         improvement off (the cascade's first feasible order, as before issue 22). A budget
         is also cut to what is left of the period (see :meth:`plan`).
 
@@ -113,26 +137,37 @@ class TMS:
     #: improvement and the MILP of last resort what is left of the period.
     STEP2_RESERVE = 0.25
 
-    def __init__(self, roadmap, *, formulation="lp", smoother="paper",
+    def __init__(self, roadmap, *, pipeline: str = "paper", formulation=None, smoother=None,
                  formulation_options: dict | None = None, smoother_options: dict | None = None,
                  period_s: float = 1.0, footprint_radius_m: float = 0.6, margin_m: float = 0.1,
                  resolution_m: float = 0.1, follow_tile_m: float | None = 4.0,
                  a_max_mps2: float | None = 1.0, j_max_mps3: float | None = 2.0,
                  a_plan_mps2: float = 0.5, order_rule: str = "fcfs", max_wait_s: float = 600.0,
                  plane_check: bool = True, coordinate: bool = True,
-                 continuation: bool = False, continuation_weight: float = 1e-3,
+                 continuation: bool | None = None, continuation_weight: float = 1e-3,
                  commit_s: float = 0.0, order_budget_s: float | str | None = "auto"):
         rm = getattr(roadmap, "roadmap", roadmap)
         if not isinstance(rm, Roadmap):
             raise ProblemError(f"expected a Roadmap, got {type(roadmap).__name__}", "roadmap")
         if not (math.isfinite(period_s) and period_s > 0):
             raise ProblemError(f"must be finite and > 0, got {period_s}", "period_s")
+        if pipeline not in PIPELINES:
+            raise ProblemError(f"expected one of {tuple(PIPELINES)}, got {pipeline!r}",
+                               "pipeline")
+        chosen = PIPELINES[pipeline]
+        self.pipeline = pipeline
         self.roadmap = rm
-        self.formulation = formulation
-        self.smoother = smoother
+        self.formulation = chosen["formulation"] if formulation is None else formulation
+        self.smoother = chosen["smoother"] if smoother is None else smoother
         self.formulation_options = dict(formulation_options or {})
         self.smoother_options = dict(smoother_options or {})
         self.period_s = float(period_s)
+        if pipeline == "drivable" and self.smoother == "spline":
+            # from a disturbed state whose limits cannot be met the spline's QP otherwise
+            # took up to 14 s in one tick
+            self.smoother_options.setdefault("time_limit_s", 0.25 * self.period_s)
+        if continuation is None:
+            continuation = chosen["continuation"]
         self.footprint_radius_m = float(footprint_radius_m)
         self.follow_tile_m = follow_tile_m
         self.proximity = lane_proximity(rm, 2 * footprint_radius_m + margin_m, resolution_m)
@@ -154,7 +189,7 @@ class TMS:
         self.continuation_weight = float(continuation_weight)
         self.commit_s = float(commit_s)
         if order_budget_s == "auto":
-            order_budget_s = 0.15 * self.period_s
+            order_budget_s = chosen["order_budget_share"] * self.period_s
         elif order_budget_s is not None and not (
                 isinstance(order_budget_s, (int, float)) and math.isfinite(order_budget_s)
                 and order_budget_s >= 0):
@@ -172,7 +207,9 @@ class TMS:
 
     @classmethod
     def drivable(cls, roadmap, *, smoother_options: dict | None = None, **options) -> TMS:
-        """The TMS whose plans stay within ``a_max``/``j_max`` tick after tick: ``lp`` with
+        """``TMS(roadmap, pipeline="drivable", ...)``, kept for existing callers.
+
+        The TMS whose plans stay within ``a_max``/``j_max`` tick after tick: ``lp`` with
         the kinematic rows, the ``spline`` smoother and ``continuation=True``. The spline
         gets a quarter of the period as its budget (``time_limit_s``, unless
         ``smoother_options`` sets one): from a disturbed state whose limits cannot be met
@@ -183,12 +220,12 @@ class TMS:
         within the limits, against 101 of 101 without it (``benchmarks.tms``, 2026-12-17).
         Other parameters as for :class:`TMS` (not ``formulation``, ``smoother``,
         ``formulation_options``, ``continuation``)."""
-        options.setdefault("order_budget_s", 0)
-        tms = cls(roadmap, formulation="lp", smoother="spline",
-                  formulation_options={"kinematic": True}, continuation=True,
-                  smoother_options=smoother_options, **options)
-        tms.smoother_options.setdefault("time_limit_s", 0.25 * tms.period_s)
-        return tms
+        for name in ("pipeline", "formulation", "smoother", "formulation_options",
+                     "continuation"):
+            if name in options:
+                raise ProblemError("TMS.drivable fixes it; use TMS(pipeline='drivable', "
+                                   f"{name}=...) to override it", name)
+        return cls(roadmap, pipeline="drivable", smoother_options=smoother_options, **options)
 
     def due(self, t_s: float) -> bool:
         """True when a period has passed since the last tick."""
@@ -423,14 +460,14 @@ class TMS:
     def _formulation(self) -> formulations.Formulation:
         """The formulation with its options, built anew for every tick (bad options fail
         the tick). By name, one with a ``kinematic`` parameter (``lp``, ``milp``) gets the
-        TMS's default, no kinematic rows unless asked for (without the continuation they
-        fail in the loop: on the 30-AGV jam almost every tick ended ``limits_exceeded``,
-        with a 248 ms median; see :meth:`drivable`)."""
+        pipeline's choice unless asked for: none in ``"paper"``, the rows in ``"drivable"``
+        (without the continuation they fail in the loop: on the 30-AGV jam almost every
+        tick ended ``limits_exceeded``, with a 248 ms median; see :meth:`drivable`)."""
         f, options = self.formulation, self.formulation_options
         if isinstance(f, str):
             model = formulations.create(f, options)
             if "kinematic" not in options and "kinematic" in model.get_params():
-                model.set_params(kinematic=False)
+                model.set_params(kinematic=PIPELINES[self.pipeline]["kinematic"])
             return model
         if isinstance(f, formulations.Formulation):
             return copy.copy(f).set_params(**options) if options else f
