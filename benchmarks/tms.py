@@ -14,6 +14,10 @@ smoother and ``TMS(continuation=True)`` (``TMS.drivable``: the previous plan kep
 preferred), the
 closed loop whose plans stay within a_max and j_max; its ``optimal`` column counts the ticks
 whose plan the verifier found within the limits (the others are ``limits_exceeded``).
+``--pipeline paper`` runs only the paper's pair, ``--pipeline drivable`` only ``lp drivable``
+(``TMS(pipeline="drivable")``); the default, both, ends with the ratios of the drivable
+tick's median and p90 to the paper pair's (``lp``) in the same run (issue 21's target:
+at most 1.25×).
 
 ``--disturbances RATE`` adds seeded stops and slow-downs to the jam (``random_disturbances``,
 seed 0). A disturbance brakes harder than a_max itself (a stop ramps the plan clock from 1 to
@@ -48,7 +52,7 @@ def run(formulation: str, smoother: str, n_agvs: int, t_max_s: float, plane_chec
     sc = warehouse_jam(n_agvs)
     its = {vid: Itinerary((p,)) for vid, p in zip(sc.ids, sc.paths)}
     if drivable:
-        tms = TMS.drivable(sc.roadmap, plane_check=plane_check)
+        tms = TMS(sc.roadmap, pipeline="drivable", plane_check=plane_check)
     else:
         tms = TMS(sc.roadmap, formulation=formulation, smoother=smoother,
                   plane_check=plane_check,
@@ -97,6 +101,9 @@ def main(argv=None) -> None:
                          "(random_disturbances, seed 0; default 0: none)")
     ap.add_argument("--mission", type=int, default=None, metavar="N",
                     help="a pallet mission with N AGVs instead of the jam (default and drivable)")
+    ap.add_argument("--pipeline", choices=("both", "paper", "drivable"), default="both",
+                    help="jam only: the paper's pair (lp + paper), the drivable pipeline, or "
+                         "both and their tick-time ratios (default)")
     args = ap.parse_args(argv)
     print(machine())
     if args.mission is not None:
@@ -110,6 +117,11 @@ def main(argv=None) -> None:
     runs = [(f, True, False) for f in args.formulations.split(",")]
     if "lp" in args.formulations.split(","):
         runs[1:1] = [("lp", False, False), ("lp", True, True)]
+    if args.pipeline == "drivable":
+        runs = [("lp", True, True)]
+    elif args.pipeline == "paper":
+        runs = [r for r in runs if not r[2]]
+    ratio = {}
     for f, plane, drivable in runs:
         t_max = args.t_max if args.t_max is not None else (3600.0 if f == "lp" else 10.0)
         res, ticks = run(f, args.smoother, args.agvs, t_max, plane, drivable,
@@ -117,6 +129,8 @@ def main(argv=None) -> None:
         rest = ticks[1:] or ticks
         name = "lp drivable" if drivable else (f if plane else f"{f} (no plane)")
         tot = np.array([r.total_s for r in rest]) * 1e3
+        if f == "lp" and plane:
+            ratio[drivable] = (np.median(tot), np.percentile(tot, 90))
         med = {k: 1e3 * statistics.median(getattr(r, k) for r in rest)
                for k in ("zones_s", "build_s", "solve_s", "smooth_s")}
         print(f"{name:17} {len(ticks):5d} {1e3 * ticks[0].total_s:9.1f} {np.median(tot):9.2f} "
@@ -125,6 +139,10 @@ def main(argv=None) -> None:
               f"{res.failed_ticks:6d} {res.mission_time_s:9.1f} "
               f"{len(res.monitor.collisions):10d} "
               f"{sum(r.status == 'optimal' for r in ticks):7d}")
+    if len(ratio) == 2:
+        (m1, p1), (m0, p0) = ratio[True], ratio[False]
+        print(f"drivable / paper pair, same run: median {m1 / m0:.2f}x, p90 {p1 / p0:.2f}x "
+              "(issue 21 target: both <= 1.25x)")
     print("columns zones/build/solve+v/smooth: medians in ms; solve+v is Step 1 plus the "
           "verifier's checks of schedule and plan (the plane distance check included)")
     print("'no plane': TMS(plane_check=False), the verifier's continuous-time footprint "

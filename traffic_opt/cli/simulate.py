@@ -49,16 +49,21 @@ def add_parser(sub) -> None:
                     help="warehouse aisles (default 10)")
     sm.add_argument("--loading-gates", type=integer(1), default=4,
                     help="loading gates (default 4)")
+    sm.add_argument("--pipeline", choices=("paper", "drivable"), default=None,
+                    help="paper (default): the paper's lp without kinematic rows + the paper "
+                         "smoother; drivable: TMS(pipeline='drivable'), lp with kinematic "
+                         "rows + spline + continuation; --formulation/--smoother override "
+                         "within it")
     sm.add_argument("--formulation", help="Step-1 formulation (default lp)")
     sm.add_argument("--smoother",
-                    help="Step-2 smoother (default paper; spline with --drivable)")
+                    help="Step-2 smoother (default: the pipeline's, paper or spline)")
     sm.add_argument("--period", type=number(0, strict=True), default=1.0,
                     help="TMS period in s, a multiple of the 0.1 s step (default 1)")
     sm.add_argument("--drivable", action="store_true",
                     help="plans within a_max/j_max: lp with kinematic rows, the spline smoother "
                          "and TMS(continuation=True) (slower ticks, longer missions; a "
                          "disturbance can still make a vehicle brake harder); takes no other "
-                         "--formulation or --smoother")
+                         "--formulation or --smoother (--pipeline drivable does)")
     sm.add_argument("--disturbances", type=number(0, strict=False),
                     default=DEFAULT_DISTURBANCES,
                     help=f"disturbance events per vehicle and minute (default "
@@ -73,7 +78,11 @@ def add_parser(sub) -> None:
 
 
 def _pipeline(args) -> tuple[str, str, str]:
-    """(formulation, smoother, title label), checked; ``--drivable`` fixes lp + spline."""
+    """(formulation, smoother, title label), checked; ``--drivable`` fixes lp + spline,
+    ``--pipeline drivable`` defaults to them."""
+    if args.drivable and args.pipeline == "paper":
+        raise ProblemError("--drivable is --pipeline drivable (drop one of them)", "--drivable")
+    args.pipeline = "drivable" if args.drivable else args.pipeline or "paper"
     if args.drivable:
         for option, given, needed in (("--formulation", args.formulation, "lp"),
                                       ("--smoother", args.smoother, "spline")):
@@ -82,6 +91,11 @@ def _pipeline(args) -> tuple[str, str, str]:
                                    f"{option}, or drop --drivable)", option)
         formulation, smoother = "lp", "spline"
         label = "lp with kinematic rows + spline, continuation"
+    elif args.pipeline == "drivable":
+        formulation, smoother = args.formulation or "lp", args.smoother or "spline"
+        label = ("lp with kinematic rows + spline, continuation"
+                 if (formulation, smoother) == ("lp", "spline")
+                 else f"drivable pipeline: {formulation} + {smoother}, continuation")
     else:
         formulation, smoother = args.formulation or "lp", args.smoother or "paper"
         label = f"{formulation} + {smoother}"
@@ -124,8 +138,8 @@ def run(args) -> int:
                                        rate_per_min=args.disturbances) \
                 if args.disturbances > 0 else None
             common = {"period_s": args.period, "footprint_radius_m": FOOTPRINT_RADIUS_M}
-            tms = TMS.drivable(layout.roadmap, **common) if args.drivable else \
-                TMS(layout.roadmap, formulation=formulation, smoother=smoother, **common)
+            tms = TMS(layout.roadmap, pipeline=args.pipeline, formulation=formulation,
+                      smoother=smoother, **common)
             return Simulation(layout, tasks, n, tms=tms, disturbances=dist, config=config,
                               progress=True)
 
