@@ -33,6 +33,13 @@ rows) and the ``spline`` smoother (one run each, untimed) on the jam and on rand
 10, 20 and 30 AGVs (``--seeds`` seeds each), one line per scenario (ΔT against the paper's
 LP, share of vehicles over a_max, peaks, plan status; ``limits_exceeded`` with no vehicle
 over a_max means a jerk excess), then the number of scenarios with any vehicle over a_max.
+
+``--decompose`` measures where the drivable LP's loss of travel time comes from (issue 21),
+all with the heuristic's crossing order (deterministic; the reference is the paper's LP for
+that order): ΔT of the LP with the start/stop rows at the whole limits (the lower bound
+above), with them at the min-jerk shares, plus the ratio rows, plus the notch rows, all
+rows (the default ``lp``, ``ordering="heuristic"``), and after the ``spline`` (its peak
+|a| and status).
 """
 
 from __future__ import annotations
@@ -135,6 +142,61 @@ def drivable_lower_bound(problem) -> float:
     return float(prog.c @ res.x)
 
 
+def decompose(n_agvs: int, n_random: int) -> None:
+    """ΔT of the kinematic LP family by family (see the module docstring)."""
+    import scipy.sparse as sp
+
+    from formulations import backends
+    from formulations.backends import LinearProgram
+    from formulations.kinematic_rows import kinematic_constraints, necessary_kinematic_constraints
+    from formulations.lp import order_lp
+    from traffic_opt.precedence import heuristic_order
+
+    cols = {"ends@1": None, "ends@share": ("ends",), "+ratio": ("ends", "ratio"),
+            "+notch": ("ends", "notch"), "all rows": ("ends", "ratio", "notch")}
+    print("ΔT % against the paper's LP, heuristic crossing order")
+    print(f"{'scenario':<16} " + " ".join(f"{c:>10}" for c in cols)
+          + f" {'+spline':>8} {'peak|a|':>8}  status")
+    for kind, seed in [("jam", None)] + [("random", s) for s in range(n_random)]:
+        name = f"{kind}-{n_agvs}" + ("" if seed is None else f" s{seed}")
+        try:
+            p = make_problem(kind, n_agvs, seed)
+            order = heuristic_order(p)
+        except (InfeasibleError, to.ProblemError) as exc:
+            print(f"{name:<16} skipped: {str(exc).split('.')[0]}"[:120])
+            continue
+        prog = order_lp(p, order)
+        base = backends.solve(prog, "direct")
+        if base.x is None:
+            print(f"{name:<16} skipped: the heuristic's order is infeasible")
+            continue
+        t_ref = float(prog.c @ base.x)
+        out = []
+        for parts in cols.values():
+            ak, bk = (necessary_kinematic_constraints(p) if parts is None
+                      else kinematic_constraints(p, parts=parts))
+            b = np.concatenate((prog.row_hi, bk))
+            lp = LinearProgram(prog.c, sp.vstack([prog.a, ak]).tocsr(),
+                               np.full(b.size, -np.inf), b, prog.lo, prog.hi)
+            res = backends.solve(lp, "direct")
+            out.append(float("nan") if res.x is None else 100 * (prog.c @ res.x / t_ref - 1))
+        try:
+            pl = to.smooth(to.solve(p, "lp", ordering="heuristic"), "spline")
+            f = figures(pl)
+            tail = f"{100 * (f['T'] / t_ref - 1):8.2f} {f['peak_a']:8.3f}  {pl.status}"
+        except (InfeasibleError, to.ProblemError) as exc:
+            tail = f"failed: {str(exc).split('.')[0]}"
+        print(f"{name:<16} " + " ".join(f"{v:10.2f}" for v in out) + f" {tail}")
+
+
+def make_problem(kind: str, n_agvs: int, seed: int | None):
+    """One warehouse scenario's problem (``seed`` None for the jam)."""
+    from traffic_opt.geometry import make_scenario
+
+    sc = make_scenario(kind, n_agvs=n_agvs, **({} if seed is None else {"seed": seed}))
+    return sc.to_problem()
+
+
 def run_one(problem, form, fopts, smoother, repeats):
     def once():
         t0 = time.perf_counter()
@@ -194,7 +256,13 @@ def main(argv=None) -> None:
     ap.add_argument("--sweep", action="store_true",
                     help="robustness of the default lp + spline over many scenarios (untimed)")
     ap.add_argument("--seeds", type=int, default=12, help="random seeds per size (--sweep)")
+    ap.add_argument("--decompose", action="store_true",
+                    help="where the drivable LP's ΔT comes from, row family by family")
     ns = ap.parse_args(argv)
+    if ns.decompose:
+        print(machine())
+        decompose(ns.agvs, ns.random)
+        return
     if ns.sweep:
         print(machine())
         sweep(seeds=ns.seeds)

@@ -17,7 +17,8 @@ whose plan the verifier found within the limits (the others are ``limits_exceede
 ``--pipeline paper`` runs only the paper's pair, ``--pipeline drivable`` only ``lp drivable``
 (``TMS(pipeline="drivable")``); the default, both, ends with the ratios of the drivable
 tick's median and p90 to the paper pair's (``lp``) in the same run (issue 21's target:
-at most 1.25×).
+at most 1.25×), in wall-clock time and in the process's CPU time per tick (less sensitive
+to other load on a shared machine).
 
 ``--disturbances RATE`` adds seeded stops and slow-downs to the jam (``random_disturbances``,
 seed 0). A disturbance brakes harder than a_max itself (a stop ramps the plan clock from 1 to
@@ -37,6 +38,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import time
 
 import numpy as np
 
@@ -48,7 +50,9 @@ from ._timing import machine
 
 
 def run(formulation: str, smoother: str, n_agvs: int, t_max_s: float, plane_check=True,
-        drivable=False, disturbances: float = 0.0):
+        drivable=False, disturbances: float = 0.0, cpu_s: list | None = None):
+    """One closed-loop jam; ``cpu_s`` (if given) gets the CPU time of every tick that
+    planned a vehicle (``time.process_time``)."""
     sc = warehouse_jam(n_agvs)
     its = {vid: Itinerary((p,)) for vid, p in zip(sc.ids, sc.paths)}
     if drivable:
@@ -59,6 +63,17 @@ def run(formulation: str, smoother: str, n_agvs: int, t_max_s: float, plane_chec
                   formulation_options={"time_limit_s": 5.0} if formulation != "lp" else None)
     dist = random_disturbances(sc.ids, t_max_s, seed=0, rate_per_min=disturbances) \
         if disturbances > 0 else None
+    if cpu_s is not None:
+        wall_tick = tms.tick
+
+        def tick(*args, **kwargs):
+            c0 = time.process_time()
+            rec = wall_tick(*args, **kwargs)
+            if rec.n_vehicles:
+                cpu_s.append(time.process_time() - c0)
+            return rec
+
+        tms.tick = tick
     res = Simulation.from_itineraries(sc.roadmap, its, tms=tms, disturbances=dist,
                                       config=SimConfig(t_max_s=t_max_s, record_every_s=None)
                                       ).run()
@@ -124,13 +139,16 @@ def main(argv=None) -> None:
     ratio = {}
     for f, plane, drivable in runs:
         t_max = args.t_max if args.t_max is not None else (3600.0 if f == "lp" else 10.0)
+        cpu_s = []
         res, ticks = run(f, args.smoother, args.agvs, t_max, plane, drivable,
-                         args.disturbances)
+                         args.disturbances, cpu_s)
         rest = ticks[1:] or ticks
         name = "lp drivable" if drivable else (f if plane else f"{f} (no plane)")
         tot = np.array([r.total_s for r in rest]) * 1e3
         if f == "lp" and plane:
-            ratio[drivable] = (np.median(tot), np.percentile(tot, 90))
+            cpu = np.array(cpu_s[1:] or cpu_s) * 1e3
+            ratio[drivable] = (np.median(tot), np.percentile(tot, 90), np.median(cpu),
+                               np.percentile(cpu, 90))
         med = {k: 1e3 * statistics.median(getattr(r, k) for r in rest)
                for k in ("zones_s", "build_s", "solve_s", "smooth_s")}
         print(f"{name:17} {len(ticks):5d} {1e3 * ticks[0].total_s:9.1f} {np.median(tot):9.2f} "
@@ -140,9 +158,11 @@ def main(argv=None) -> None:
               f"{len(res.monitor.collisions):10d} "
               f"{sum(r.status == 'optimal' for r in ticks):7d}")
     if len(ratio) == 2:
-        (m1, p1), (m0, p0) = ratio[True], ratio[False]
+        (m1, p1, c1, q1), (m0, p0, c0, q0) = ratio[True], ratio[False]
         print(f"drivable / paper pair, same run: median {m1 / m0:.2f}x, p90 {p1 / p0:.2f}x "
-              "(issue 21 target: both <= 1.25x)")
+              f"wall-clock; CPU time per tick: median {c1:.1f} / {c0:.1f} ms = "
+              f"{c1 / c0:.2f}x, p90 {q1:.1f} / {q0:.1f} ms = {q1 / q0:.2f}x (issue 21 "
+              "target: <= 1.25x)")
     print("columns zones/build/solve+v/smooth: medians in ms; solve+v is Step 1 plus the "
           "verifier's checks of schedule and plan (the plane distance check included)")
     print("'no plane': TMS(plane_check=False), the verifier's continuous-time footprint "

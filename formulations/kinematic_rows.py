@@ -21,6 +21,7 @@ from traffic_opt.problem import Problem
 from .timing import bounds
 
 __all__ = [
+    "KINEMATIC_PARTS",
     "MIN_JERK_ACCEL_SHARE",
     "MIN_JERK_JERK_SHARE",
     "NOTCH_ROWS",
@@ -200,8 +201,12 @@ def ramp_times(problem: Problem, a_max_default_mps2: float | None = None
     return rows(t_start, free_start, slow_start), rows(t_end, free_end, slow_end)
 
 
+KINEMATIC_PARTS = ("ratio", "notch", "ends")  # the row families of kinematic_constraints
+
+
 def kinematic_constraints(
-    problem: Problem, a_max_default_mps2: float | None = None
+    problem: Problem, a_max_default_mps2: float | None = None,
+    parts: tuple[str, ...] = KINEMATIC_PARTS,
 ) -> tuple[sp.csr_matrix, np.ndarray]:
     """Linear sufficient-for-drivability rows ``A x ≤ b`` (issue 6), per vehicle with a_max.
 
@@ -218,8 +223,11 @@ def kinematic_constraints(
       to the goal.
 
     Vehicles without ``a_max_mps2`` use ``a_max_default_mps2``; if that is ``None`` too they
-    get no rows. The rows come vehicle by vehicle, in the order of this list; the
-    construction is vectorised over all segments of all vehicles.
+    get no rows. ``parts`` picks the families (``"ratio"``, ``"notch"``, ``"ends"``: the
+    start and end rows); all by default, fewer only to measure what each costs
+    (``python -m benchmarks.drivability --decompose``). The rows come vehicle by vehicle,
+    in the order of this list; the construction is vectorised over all segments of all
+    vehicles.
 
     A row that no speeds within the bounds can satisfy is left out: the bounds then force
     the change themselves. That happens at a stop in mid-path, e.g. a TMS dwell (5 cm at
@@ -227,24 +235,27 @@ def kinematic_constraints(
     LP infeasible whatever the crossing order. The approach to such a stop is then shaped
     by the speed bounds alone (the TMS caps them towards every dwell).
     """
+    unknown = set(parts) - set(KINEMATIC_PARTS)
+    if unknown:
+        raise ValueError(f"parts: expected some of {KINEMATIC_PARTS}, got {sorted(unknown)}")
     a_max = _vehicle_array(problem, "a_max_mps2", a_max_default_mps2)
     j_max = _vehicle_array(problem, "j_max_mps3")
     veh, ell, vmax = problem.segment_vehicle, problem.length_m, problem.v_max_mps
     local = np.arange(problem.n_segments) - problem.offsets[veh]
-    parts = []
+    rows = []
     # ratio rows on every boundary (k, k+1) of a vehicle with a limit
     k = np.flatnonzero((veh[1:] == veh[:-1]) & np.isfinite(a_max[veh[:-1]]))
     rho = speed_ratio(a_max[veh[k]], np.maximum(vmax[k], vmax[k + 1]),
                       np.minimum(ell[k], ell[k + 1]))
-    keep = np.isfinite(rho)
+    keep = np.isfinite(rho) & ("ratio" in parts)
     k, rho = k[keep], rho[keep]
     m = k.size
     for block, (p, q) in enumerate(((k, k + 1), (k + 1, k))):  # x_p − ρ x_q ≤ 0
         rr = np.arange(m)
-        parts.append(_Rows(np.concatenate((rr, rr)), np.concatenate((p, q)),
-                           np.concatenate((np.ones(m), -rho)), np.zeros(m),
-                           (veh[k], np.full(m, block), local[k])))
-    if NOTCH_ROWS:
+        rows.append(_Rows(np.concatenate((rr, rr)), np.concatenate((p, q)),
+                          np.concatenate((np.ones(m), -rho)), np.zeros(m),
+                          (veh[k], np.full(m, block), local[k])))
+    if NOTCH_ROWS and "notch" in parts:
         # 2 x_k − r₁ (x_{k−1} + x_{k+1}) ≤ 0: a dip deeper than r₁ below the mean of its
         # neighbours is not allowed; monotone ramps (x_{k±1} = x_k ρ^{±1}) are never cut,
         # since (ρ + 1/ρ)/2 ≥ 1 ≤ r₁
@@ -254,11 +265,12 @@ def kinematic_constraints(
         keep = np.isfinite(r1)
         k, r1 = k[keep], r1[keep]
         rr = np.arange(k.size)
-        parts.append(_Rows(np.concatenate((rr, rr, rr)), np.concatenate((k, k - 1, k + 1)),
-                           np.concatenate((np.full(k.size, 2.0), -r1, -r1)), np.zeros(k.size),
-                           (veh[k], np.full(k.size, 2), local[k])))
-    parts += _end_rows(problem, MIN_JERK_ACCEL_SHARE * a_max, MIN_JERK_JERK_SHARE * j_max)
-    a, b = _assemble(problem, parts)
+        rows.append(_Rows(np.concatenate((rr, rr, rr)), np.concatenate((k, k - 1, k + 1)),
+                          np.concatenate((np.full(k.size, 2.0), -r1, -r1)), np.zeros(k.size),
+                          (veh[k], np.full(k.size, 2), local[k])))
+    if "ends" in parts:
+        rows += _end_rows(problem, MIN_JERK_ACCEL_SHARE * a_max, MIN_JERK_JERK_SHARE * j_max)
+    a, b = _assemble(problem, rows)
     lo, hi = bounds(problem)
     least = a.maximum(0) @ lo + a.minimum(0) @ hi  # min of each row over the bounds
     keep = least <= b + 1e-12 * np.maximum(1.0, np.abs(b))
