@@ -6,8 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from traffic_opt.errors import ProblemError
+from traffic_opt.errors import InfeasibleError, ProblemError
+from traffic_opt.problem import Conflict, Problem, Vehicle
 from traffic_opt.tms import PIPELINES, TMS, Itinerary, VehicleState
+from traffic_opt.tms.horizon import Horizon
 
 
 def _kinematic_rows(tms, states):
@@ -79,3 +81,31 @@ def test_drivable_pipeline_is_tms_drivable(wh):
         assert tms.active.plan.status == "optimal"
         speeds.append(tms.active.plan.schedule.speed_mps)
     np.testing.assert_array_equal(speeds[0], speeds[1])
+
+
+def _no_drivable_order():
+    """A starts at rest inside a 1 m zone that B, which cannot wait (v_min = 1 m/s, moving
+    at 1 m/s, 1 m before the zone), enters by t = 1 s. A first is forced (it is inside).
+    Within a_max = 1 m/s², A needs at least sqrt(2 · 1 m / a_max) = 1.41 s to leave the
+    zone (s = a t² / 2): no drivable plan exists, for any order. The paper's LP lets A leave
+    at 1.5 m/s, at 0.67 s, before B enters at 1 s at the latest."""
+    ones = np.ones(3)
+    a = Vehicle("A", ones, np.full(3, 0.05), np.full(3, 1.5), a_max_mps2=1.0, j_max_mps3=2.0)
+    b = Vehicle(
+        "B", ones, np.full(3, 1.0), np.full(3, 1.5), v0_mps=1.0, a_max_mps2=1.0, j_max_mps3=2.0
+    )
+    p = Problem((a, b), (Conflict(("A", "B"), ((0, 0), (1, 1))),), 0.0)
+    return Horizon(p, (("A", "B", "a", "b", 0, 1),), np.zeros(2), None)
+
+
+def test_drivable_pipeline_plans_without_rows_when_no_order_is_drivable(wh):
+    rm, _ = wh
+    h = _no_drivable_order()
+    plan = TMS(rm, pipeline="drivable").plan(h)
+    assert plan.status == "limits_exceeded" and plan.extra["kinematic_rows_dropped"]
+    t = plan.schedule.vehicle_times(0)
+    assert t[1] <= 1.0  # A leaves the zone before B can have entered it
+    assert plan.trajectories[0].peak_abs(2) > 1.0  # over a_max, as derived above
+    # outside the drivable pipeline rows that were asked for stay a failure
+    with pytest.raises(InfeasibleError):
+        TMS(rm, formulation_options={"kinematic": True}).plan(h)

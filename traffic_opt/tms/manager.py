@@ -314,6 +314,12 @@ class TMS:
             verifier; the first feasible candidate order is always solved and smoothed.
             ``None``: only their own limits.
 
+        In the ``"drivable"`` pipeline, when no crossing order is feasible with the kinematic
+        rows (the MILP of last resort included), the tick plans once more without them: a
+        verified plan over the limits (status ``limits_exceeded``, ``extra`` key
+        ``"kinematic_rows_dropped"``) instead of a failed tick (on a 3-AGV pallet mission 9
+        of 374 drivable ticks failed so, while the paper's pair had a plan at every tick).
+
         Raises
         ------
         InfeasibleError, SolverError, ProblemError
@@ -323,17 +329,30 @@ class TMS:
         deadline = None
         if budget_s is not None:
             deadline = time.perf_counter() + budget_s - self.STEP2_RESERVE * self.period_s
+
+        def attempt(model=None):
+            try:
+                return self._plan_once(problem, keys, reference, deadline, model)
+            except SolverError:
+                if not any(v.a0_mps2 for v in problem.vehicles):
+                    raise
+                # A disturbance can leave (v, a) that the smoother cannot leave with v ≥ 0
+                # (e.g. braking hard at low speed): retry from a = 0 (the speed stays
+                # continuous).
+                calm = Problem(
+                    tuple(dataclasses.replace(v, a0_mps2=0.0) for v in problem.vehicles),
+                    problem.conflicts, problem.clearance_time_s, problem.geometry)
+                out = self._plan_once(calm, keys, reference, deadline, model)
+                return out.with_(extra={**out.extra, "a0_reset": True})
+
         try:
-            return self._plan_once(problem, keys, reference, deadline)
-        except SolverError:
-            if not any(v.a0_mps2 for v in problem.vehicles):
+            return attempt()
+        except InfeasibleError:
+            model = self._formulation()
+            if self.pipeline != "drivable" or not model.get_params().get("kinematic", False):
                 raise
-            # A disturbance can leave (v, a) that the smoother cannot leave with v ≥ 0 (e.g.
-            # braking hard at low speed): retry from a = 0 (the speed stays continuous).
-            calm = Problem(tuple(dataclasses.replace(v, a0_mps2=0.0) for v in problem.vehicles),
-                           problem.conflicts, problem.clearance_time_s, problem.geometry)
-            out = self._plan_once(calm, keys, reference, deadline)
-            return out.with_(extra={**out.extra, "a0_reset": True})
+            out = attempt(copy.copy(model).set_params(kinematic=False))
+            return out.with_(extra={**out.extra, "kinematic_rows_dropped": True})
 
     # ---- internals -------------------------------------------------------------------------
 
@@ -356,8 +375,9 @@ class TMS:
         return self._zones
 
     def _plan_once(self, problem: Problem, keys: Sequence, reference,
-                   deadline: float | None) -> Plan:
-        model = self._formulation()
+                   deadline: float | None, model: formulations.Formulation | None = None
+                   ) -> Plan:
+        model = self._formulation() if model is None else model
         smoothing = {"smoother_options": self.smoother_options}
         fixed = not model.chooses_order
         ref = reference if model.accepts_reference else None
