@@ -51,7 +51,10 @@ Two pipelines, one argument apart: ``TMS(roadmap, pipeline="paper")`` (the defau
 paper's pair, ``lp`` without kinematic rows and the ``paper`` smoother;
 ``TMS(roadmap, pipeline="drivable")`` is ``lp`` with its kinematic rows, the ``spline``
 smoother and the continuation below. ``formulation=``/``smoother=`` (and the other options)
-override a pipeline's choice one by one.
+override a pipeline's choice one by one. When no crossing order is feasible with the kinematic
+rows, a drivable tick plans once more without them: a verified plan over the limits
+(``limits_exceeded``) rather than a failed tick. Within the limits is measured, not
+guaranteed (``benchmarks.tms``; benchmarks/README.md, issue 21).
 
 Drivable plans in the loop (``continuation=True``, with ``formulation_options={"kinematic":
 True}`` and the ``spline`` smoother): the previous plan's *continuation* (its remaining segment
