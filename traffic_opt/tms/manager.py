@@ -56,7 +56,8 @@ class TMS:
         ``"auto"`` is 15 % of the period). ``"drivable"``: ``lp`` with its kinematic rows,
         the ``spline`` smoother with a quarter of the period as its ``time_limit_s``,
         ``continuation=True`` and the order improvement off (see :meth:`drivable` for what
-        was measured). ``formulation``, ``smoother``, ``formulation_options``,
+        was measured); a tick with no drivable crossing order plans without the rows
+        (see :meth:`plan`). ``formulation``, ``smoother``, ``formulation_options``,
         ``smoother_options``, ``continuation`` and ``order_budget_s`` override the
         pipeline's choice one by one. The default stays ``"paper"`` until the drivable
         pipeline meets the jam's tick-time targets (``benchmarks.tms``, issue 21).
