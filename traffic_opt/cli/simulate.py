@@ -54,16 +54,21 @@ def add_parser(sub) -> None:
                     help="warehouse aisles (default 10)")
     sm.add_argument("--loading-gates", type=integer(1), default=4,
                     help="loading gates (default 4)")
+    sm.add_argument("--pipeline", choices=("paper", "drivable"), default=None,
+                    help="paper (default): the paper's lp without kinematic rows + the paper "
+                         "smoother; drivable: TMS(pipeline='drivable'), lp with kinematic "
+                         "rows + spline + continuation; --formulation/--smoother override "
+                         "within it")
     sm.add_argument("--formulation", help="Step-1 formulation (default lp)")
     sm.add_argument("--smoother",
-                    help="Step-2 smoother (default paper; spline with --drivable)")
+                    help="Step-2 smoother (default: the pipeline's, paper or spline)")
     sm.add_argument("--period", type=number(0, strict=True), default=1.0,
                     help="TMS period in s, a multiple of the 0.1 s step (default 1)")
     sm.add_argument("--drivable", action="store_true",
                     help="plans within a_max/j_max: lp with kinematic rows, the spline smoother "
                          "and TMS(continuation=True) (slower ticks, longer missions; a "
                          "disturbance can still make a vehicle brake harder); takes no other "
-                         "--formulation or --smoother")
+                         "--formulation or --smoother (--pipeline drivable does)")
     sm.add_argument("--seeds", type=seed_list, default=None,
                     help="comma-separated seeds, one mission per fleet size and seed (default: "
                          "--seed); missions.csv has a seed column, fig5.png the mean and spread")
@@ -108,7 +113,7 @@ def seed_list(text: str) -> list[int]:
 def _pipelines(args) -> list[tuple[str, bool, bool]]:
     """The (pipeline label, drivable, ideal) runs of the options."""
     if not args.compare:
-        return [("", args.drivable, args.ideal)]
+        return [("", args.pipeline == "drivable", args.ideal)]
     for option in ("drivable", "ideal"):
         if getattr(args, option):
             raise ProblemError("--compare runs both TMS variants and the ideal execution "
@@ -117,7 +122,14 @@ def _pipelines(args) -> list[tuple[str, bool, bool]]:
 
 
 def _pipeline(args) -> tuple[str, str, str]:
-    """(formulation, smoother, title label), checked; ``--drivable`` fixes lp + spline."""
+    """(formulation, smoother, title label), checked; ``--drivable`` fixes lp + spline,
+    ``--pipeline drivable`` defaults to them."""
+    if args.drivable and args.pipeline == "paper":
+        raise ProblemError("--drivable is --pipeline drivable (drop one of them)", "--drivable")
+    if args.compare and args.pipeline is not None:
+        raise ProblemError("--compare runs both pipelines itself (drop --pipeline)",
+                           "--pipeline")
+    args.pipeline = "drivable" if args.drivable else args.pipeline or "paper"
     if args.drivable and not args.compare:
         for option, given, needed in (("--formulation", args.formulation, "lp"),
                                       ("--smoother", args.smoother, "spline")):
@@ -126,6 +138,11 @@ def _pipeline(args) -> tuple[str, str, str]:
                                    f"{option}, or drop --drivable)", option)
         formulation, smoother = "lp", "spline"
         label = "lp with kinematic rows + spline, continuation"
+    elif args.pipeline == "drivable":
+        formulation, smoother = args.formulation or "lp", args.smoother or "spline"
+        label = ("lp with kinematic rows + spline, continuation"
+                 if (formulation, smoother) == ("lp", "spline")
+                 else f"drivable pipeline: {formulation} + {smoother}, continuation")
     else:
         formulation, smoother = args.formulation or "lp", args.smoother or "paper"
         label = f"{formulation} + {smoother}"
@@ -155,9 +172,11 @@ def run(args) -> int:
             raise ProblemError(str(exc), "--animate") from None
 
     def case(n: int, seed: int, name: str, drivable: bool, ideal: bool) -> MissionCase:
+        # --compare's drivable run is the drivable pipeline's own pair
+        f, s = ("lp", "spline") if args.compare and drivable else (formulation, smoother)
         return MissionCase(n, seed, name, n_homes=sizes[-1], n_aisles=args.aisles,
                            n_loading_gates=args.loading_gates, pallets=args.pallets,
-                           formulation=formulation, smoother=smoother, drivable=drivable,
+                           formulation=f, smoother=s, drivable=drivable,
                            period_s=args.period, footprint_radius_m=FOOTPRINT_RADIUS_M,
                            disturbances_per_min=args.disturbances, t_max_s=args.t_max,
                            ideal=ideal)

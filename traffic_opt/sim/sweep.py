@@ -33,7 +33,8 @@ class MissionCase:
         The layout (``mission_layout(n_homes, ...)``: the largest fleet's, so that every size
         shares it) and the number of pallet tasks.
     formulation, smoother, drivable
-        The TMS's pipeline (``drivable``: ``TMS.drivable``, which fixes lp + spline).
+        The TMS: ``TMS(pipeline="drivable" if drivable else "paper", formulation=...,
+        smoother=...)``.
     period_s, footprint_radius_m
         The TMS's period and footprint.
     disturbances_per_min, t_max_s, ideal
@@ -78,10 +79,12 @@ def build_mission(case: MissionCase, *, progress: bool = False):
         else None
     )
     common = {"period_s": case.period_s, "footprint_radius_m": case.footprint_radius_m}
-    tms = (
-        TMS.drivable(layout.roadmap, **common)
-        if case.drivable
-        else TMS(layout.roadmap, formulation=case.formulation, smoother=case.smoother, **common)
+    tms = TMS(
+        layout.roadmap,
+        pipeline="drivable" if case.drivable else "paper",
+        formulation=case.formulation,
+        smoother=case.smoother,
+        **common,
     )
     config = SimConfig(t_max_s=case.t_max_s, ideal=case.ideal, record_every_s=case.record_every_s)
     sim = Simulation(
