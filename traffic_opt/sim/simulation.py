@@ -37,14 +37,19 @@ when it can (a disturbance is an emergency: it may brake at up to ``a_brake``). 
 the limits is driven exactly, as by the ideal vehicles of ``SimConfig(ideal=True)``, which
 sit at ``s_i(τ_i)`` of their clocks whatever the plan asks.
 
-Why occupancy stays exclusive whatever the lag: every rule above is written in plan time,
+Why lag alone cannot break exclusive occupancy: every rule above is written in plan time,
 and a physical vehicle is at ``s_b(τ_b)`` of its plan like an ideal one, only with a slower
-clock. ``b`` is in the zone only once ``τ_b ≥ E_b``, and the hold keeps ``τ_b ≤ τ_a + E_b −
-X_a`` while ``τ_a < X_a``, so ``b`` enters only after ``a``'s clock has passed ``X_a``, i.e.
+clock. ``b`` is in the zone only once ``τ_b ≥ E_b``, and a kept hold means ``τ_b ≤ τ_a + E_b
+− X_a`` while ``τ_a < X_a``, so ``b`` enters only after ``a``'s clock has passed ``X_a``, i.e.
 after ``a`` has left, however far either lags behind real time. Lag delays a vehicle's
-clock, it never moves a vehicle off its plan's path or ahead of its clock. What lag can do is
-make a hold bind while ``b`` moves fast; ``b`` then brakes within its limits (the monitor
-checks the outcome).
+clock, it never moves a vehicle off its plan's path or ahead of its clock.
+
+What is *not* guaranteed: an ideal vehicle keeps every hold at once (its clock can stop
+instantly); a physical one keeps the hold's clock only as far as it can brake within its
+limits. A hold that starts to bind while ``b`` is fast (``a`` disturbed, or lagging behind a
+plan it cannot drive) can therefore be overrun, and then only the monitor tells. Measured so
+far, no run showed a collision (``tests/sim/test_physical.py``, the hypothesis property over
+random disturbances, the benchmark missions), but that is a measurement, not a proof.
 
 The safety monitor (:mod:`~traffic_opt.sim.monitor`) checks all of this independently, from the
 vehicles' positions alone.
