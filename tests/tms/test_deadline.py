@@ -63,38 +63,49 @@ def test_the_background_search_hands_over_the_milps_order_once(wh):
     assert not pickle.loads(pickle.dumps(search)).pending
 
 
+class _Stop(Exception):
+    pass
+
+
 @pytest.fixture(scope="module")
-def first_ticks():
-    """Ten AGVs leaving the gates of a mission layout (seed 2): neither FCFS nor the
-    precedence heuristic gives a feasible crossing order at the start."""
+def start_states():
+    """The states of the first tick of ten AGVs leaving the gates of a mission layout
+    (seed 2): neither FCFS nor the precedence heuristic gives a feasible crossing order."""
     layout = mission_layout(10, n_aisles=10, n_loading_gates=4)
     tms = TMS(layout.roadmap, order_budget_s=0)
-    problems = []
-    plan = tms.plan
+    seen = []
 
-    def keep(horizon, **kw):
-        problems.append(horizon.problem)
-        return plan(horizon, **kw)
+    def tick(t_s, states):
+        seen.append(list(states))
+        raise _Stop
 
-    tms.plan = keep
-    res = Simulation(layout, make_tasks(layout, 10, seed=2), 10, tms=tms,
-                     config=SimConfig(t_max_s=30.0, record_every_s=None)).run()
-    return res, problems
+    tms.tick = tick
+    with pytest.raises(_Stop):
+        Simulation(layout, make_tasks(layout, 10, seed=2), 10, tms=tms,
+                   config=SimConfig(t_max_s=5.0, record_every_s=None)).run()
+    return layout, seen[0]
 
 
 def test_a_tick_without_a_feasible_candidate_fails_and_a_later_one_takes_the_milps_order(
-        first_ticks):
-    res, problems = first_ticks
+        start_states):
+    layout, states = start_states
+    # A period so short that the tick cannot wait for the MILP: it must fail, whatever the
+    # machine's speed, and leave the search running.
+    tms = TMS(layout.roadmap, order_budget_s=0, period_s=0.01)
+    p0 = tms.horizon(0.0, states).problem
     lp = formulations.create("lp", {"kinematic": False, "diagnose": False})
-    p0 = problems[0]
     assert lp.solve(p0, order=fcfs_order(p0)).status == Status.INFEASIBLE
     assert lp.solve(p0, order=heuristic_order(p0)).status == Status.INFEASIBLE
-    ticks = res.ticks
-    assert not ticks[0].ok and "in the background" in ticks[0].message
-    ok = [k for k, r in enumerate(ticks) if r.ok]
-    assert ok, "no tick found a plan within 30 s"
-    assert all(not r.ok for r in ticks[:ok[0]])
-    # the failed ticks kept the vehicles at rest, so the first plan starts from the gates
-    # and every tick after it succeeds
-    assert all(r.ok for r in ticks[ok[0]:])
-    assert not res.monitor.collisions
+    first = tms.tick(0.0, states)
+    assert not first.ok and "in the background" in first.message
+    assert tms.active is None  # nothing planned: the vehicles stay at rest
+    # With a normal period the next ticks wait for it; one of them takes its order. Neither
+    # FCFS nor the heuristic is feasible, so a plan can only come from the MILP's order.
+    tms.period_s = 1.0
+    for k in range(1, 60):
+        rec = tms.tick(0.01 * k, states)
+        if rec.ok:
+            break
+        assert "background" in rec.message or "has just finished" in rec.message
+    assert rec.ok, "no tick found a plan"
+    assert tms.active.plan.ok and tms.active.plan.problem.n_conflicts == p0.n_conflicts
