@@ -45,13 +45,12 @@ def _cells(problem, a, b, clearance, step=0.05):
 
 
 def _zones(problem, a, b):
-    """Zone boxes of the pair, oriented as (a-range, b-range)."""
+    """Zone boxes of the pair, oriented as (a-range, b-range): every (a, b) couple of
+    occupancies of a zone (a zone with k occupancies excludes each such couple)."""
     boxes = []
     for c in problem.conflicts:
-        if c.vehicles == (a, b):
-            boxes.append(c.segments)
-        elif c.vehicles == (b, a):
-            boxes.append(c.segments[::-1])
+        occ = list(zip(c.vehicles, c.segments))
+        boxes += [(ra, rb) for va, ra in occ for vb, rb in occ if (va, vb) == (a, b)]
     return boxes
 
 

@@ -43,8 +43,8 @@ GOLDEN = {
 def test_zones_match_the_earlier_implementation(key):
     kind, n, seed, tile = key
     sc = make_scenario(kind, n, seed)
-    if tile is None:
-        sc = Scenario(sc.roadmap, sc.vehicles, follow_tile_m=None)
+    # the earlier implementation's zones are the per-pair ones (follow_zones="pair")
+    sc = Scenario(sc.roadmap, sc.vehicles, follow_tile_m=tile, follow_zones="pair")
     conflicts = sc.conflicts()
     count, digest = GOLDEN[key]
     assert len(conflicts) == count
@@ -56,7 +56,7 @@ def test_zones_match_the_earlier_implementation(key):
 
 
 def test_problem_arrays_match_the_conflicts():
-    sc = warehouse_jam(30)
+    sc = warehouse_jam(30, follow_zones="pair")  # two-vehicle zones: pair c is zone c
     p = sc.to_problem()
     veh = np.array([[p.vehicle_index(a), p.vehicle_index(b)] for a, b in
                     (c.vehicles for c in p.conflicts)])

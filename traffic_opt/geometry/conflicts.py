@@ -42,6 +42,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import InfeasibleError, ProblemError
 from ..problem import Conflict
+from .places import lane_tiles, pair_tiles, place_conflicts, shared_stretches
 from .roadmap import Roadmap
 from .routing import SegmentedPath, concatenated_ranges
 
@@ -229,6 +230,7 @@ def find_conflicts(
     roadmap: Roadmap,
     *,
     follow_tile_m: float | None = 4.0,
+    follow_zones: str = "place",
 ) -> tuple[Conflict, ...]:
     """The conflict zones between every pair of ``paths`` (vehicle ``ids`` in order).
 
@@ -242,6 +244,10 @@ def find_conflicts(
         follow each other at about ``follow_tile_m + clearance`` (plus segment rounding).
         ``None`` makes the whole stretch one zone (the paper's maximal run): correct, but a
         vehicle must then wait until the other has left the whole stretch.
+    follow_zones
+        ``"place"`` (default): each tile is a piece of one lane and ONE zone whose
+        occupancies are all the vehicles that drive the lane (:mod:`.places`); ``"pair"``:
+        one two-vehicle zone per tile of every pair's shared stretch.
 
     Raises
     ------
@@ -283,18 +289,24 @@ def find_conflicts(
     sb0 = off_b + proximity.b0[box]
     sb1 = off_b + proximity.b1[box]
     zones = []
+    place = None
+    if follow_zones not in ("place", "pair"):
+        raise ProblemError(f"expected 'place' or 'pair', got {follow_zones!r}", "follow_zones")
     if follow_tile_m is not None:
         # Same-direction sharing: both drive the same lanes, B's arc length = A's + δ. Its
-        # near points form a band |s_b − s_a − δ| < w; cut it into tiles of follow_tile_m
-        # so that the vehicles may follow each other (each tile is a zone).
-        st = _stretches(pair[same], off_a[same], off_b[same], occ.lane[oi[same]],
-                        proximity, roadmap)
+        # near points form a band |s_b − s_a − δ| < w, cut into tiles (zones) of
+        # follow_tile_m so that the vehicles may follow each other.
+        st, lane_w = shared_stretches(pair[same], off_a[same], off_b[same],
+                                      occ.lane[oi[same]], proximity, roadmap)
         keep = ~absorbed_by_stretches(pair, sa0, sa1, sb0, sb1, st, proximity.resolution_m)
         pair, va, vb = pair[keep], va[keep], vb[keep]
         sa0, sa1, sb0, sb1 = sa0[keep], sa1[keep], sb0[keep], sb1[keep]
-        tiles = _tiles(st, follow_tile_m)
-        if tiles is not None:
-            tp, t_a0, t_a1, t_b0, t_b1 = tiles
+        if follow_zones == "place" and st is not None:
+            tz, tv, tlo, thi = lane_tiles(occ, lane_w, roadmap.lane_length_m, follow_tile_m,
+                                          proximity.resolution_m)
+            place = (tz, tv, *seg_range(tv, tlo, thi))
+        elif st is not None:
+            tp, t_a0, t_a1, t_b0, t_b1 = pair_tiles(st, follow_tile_m)
             ta0, ta1 = seg_range(tp // nv, t_a0, t_a1)
             tb0, tb1 = seg_range(tp % nv, t_b0, t_b1)
             zones.append(np.stack([tp, ta0, ta1, tb0, tb1], axis=1))
@@ -308,8 +320,9 @@ def find_conflicts(
         za, zb = link // (run_b.max() + 1), link % (run_b.max() + 1)
         zones.append(np.stack([ext_a[0][za], ext_a[1][za], ext_a[2][za],
                                ext_b[1][zb], ext_b[2][zb]], axis=1))
+    shared = () if place is None else place_conflicts(*place, ids)
     if not zones:
-        return ()
+        return shared
     # Distinct zones sorted by pair, a-range, b-range.
     z = unique_rows(np.concatenate(zones).astype(np.int64), (nv * nv,) + (int(nseg.max()),) * 4)
     zpair, a_first, a_last, b_first, b_last = z.T
@@ -324,7 +337,7 @@ def find_conflicts(
             "neither can leave it first",
             vehicles=(a, b),
         )
-    return conflicts_of_rows(z, ids, nv)
+    return conflicts_of_rows(z, ids, nv) + shared
 
 
 def join_occurrences(occ: LaneOccurrences, proximity: LaneProximity, nv: int):
@@ -423,38 +436,6 @@ def conflicts_of_rows(z: np.ndarray, ids: Sequence[str], nv: int) -> tuple[Confl
     return tuple(unchecked_conflicts(vehicles, segments))
 
 
-def _stretches(pair, off_a, off_b, lane, proximity, roadmap):
-    """Shared same-direction stretches: ``(pair, δ, S0, S1, w)`` with ``S`` in A's arc length.
-
-    The inputs are the join rows whose box pairs a lane with itself: two vehicles that drive
-    the same lane (the same lane index, so the same direction) at offsets ``o_a``, ``o_b``
-    have ``δ = o_b − o_a``; consecutive shared lanes with the same δ join into one stretch.
-    ``w`` is the widest band of its lanes. Stretches come sorted by pair.
-    """
-    if pair.size == 0:
-        return None
-    p = pair
-    delta = off_b - off_a
-    s0 = off_a
-    s1 = s0 + roadmap.lane_length_m[lane]
-    # One row per (pair, lane) — boxes repeat them — then group by (pair, δ) and contiguity.
-    key = np.round(delta, 6)
-    order = np.lexsort((s0, key, p))
-    p, key, delta, s0, s1, lane = (x[order] for x in (p, key, delta, s0, s1, lane))
-    new = np.ones(p.size, dtype=bool)
-    new[1:] = (p[1:] != p[:-1]) | (key[1:] != key[:-1])
-    # Within a (pair, δ) group a gap between lanes starts a new stretch (running max of the
-    # lane ends per group: offsetting by the group index keeps groups apart).
-    grp = np.cumsum(new)
-    big = float(s1.max() + 1.0)
-    reach = np.maximum.accumulate(s1 + grp * big) - grp * big
-    new[1:] |= s0[1:] > reach[:-1] + 1e-6
-    starts = np.flatnonzero(new)
-    band = proximity.band_m[lane]
-    return (p[starts], delta[starts], s0[starts], np.maximum.reduceat(s1, starts),
-            np.maximum.reduceat(band, starts))
-
-
 def absorbed_by_stretches(pair, sa0, sa1, sb0, sb1, st, h):
     """Rows (boxes between two lanes) lying on a shared stretch of their pair: the tiles of
     the stretch cover their near points, so the run machinery skips them.
@@ -499,21 +480,6 @@ def absorbed_by_stretches(pair, sa0, sa1, sb0, sb1, st, h):
         j += 1
         rest = rest[(n[rest] > j) & ~out[rest]]
     return out
-
-
-def _tiles(st, tile_m):
-    """Zones along each stretch: A in ``[S0 + kT, S0 + (k+1)T]``, B in the same ± δ ± w."""
-    if st is None:
-        return None
-    sp, delta, s0, s1, w = st
-    n = np.maximum(1, np.ceil((s1 - s0) / tile_m - 1e-9)).astype(int)
-    r = np.repeat(np.arange(sp.size), n)
-    k = concatenated_ranges(n)
-    a0 = s0[r] + k * tile_m
-    a1 = np.minimum(a0 + tile_m, s1[r])
-    b0 = np.maximum(a0 + delta[r] - w[r], s0[r] + delta[r])
-    b1 = np.minimum(a1 + delta[r] + w[r], s1[r] + delta[r])
-    return sp[r], a0, a1, b0, b1
 
 
 def _runs(pair, k0, k1, big):

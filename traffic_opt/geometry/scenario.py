@@ -61,6 +61,10 @@ class Scenario:
     follow_tile_m
         Length of the zones that tile a stretch two vehicles share in the same direction (so
         one may follow the other); ``None``: the whole stretch is one zone, as in the paper.
+    follow_zones
+        ``"place"`` (default): a tile is a piece of one lane and one zone shared by every
+        vehicle that drives it (k occupancies); ``"pair"``: a two-vehicle zone per tile of
+        every pair's shared stretch (the zone count grows with the pairs).
     """
 
     roadmap: Roadmap
@@ -79,6 +83,7 @@ class Scenario:
     resolution_m: float = 0.1
     geometry_tolerance_m: float = 1e-3
     follow_tile_m: float | None = 4.0
+    follow_zones: str = "place"
     warehouse: Warehouse | None = field(default=None, repr=False)
 
     def __post_init__(self):
@@ -96,6 +101,9 @@ class Scenario:
         for name in ("a_max_mps2", "j_max_mps3", "follow_tile_m"):
             if getattr(self, name) is not None:
                 _positive(getattr(self, name), name)
+        if self.follow_zones not in ("place", "pair"):
+            raise ProblemError(f"expected 'place' or 'pair', got {self.follow_zones!r}",
+                               "follow_zones")
         if self.v_min_mps > self.v_max_mps:
             raise ProblemError(f"exceeds v_max_mps ({self.v_max_mps})", "v_min_mps")
         vehicles = tuple(tuple(v) for v in self.vehicles)
@@ -191,7 +199,7 @@ class Scenario:
     def conflicts(self):
         """The conflict zones (see :func:`~traffic_opt.geometry.conflicts.find_conflicts`)."""
         return find_conflicts(self.paths, self.ids, self.proximity, self.roadmap,
-                              follow_tile_m=self.follow_tile_m)
+                              follow_tile_m=self.follow_tile_m, follow_zones=self.follow_zones)
 
     def to_problem(self) -> Problem:
         """The scheduling problem, with its ``geometry`` block.

@@ -52,7 +52,8 @@ def zone_table(itineraries: Sequence[Itinerary], roadmap: Roadmap, proximity: La
     ids = [str(k) for k in range(len(paths))]
     try:
         zones = [(int(c.vehicles[0]), int(c.vehicles[1]), *c.segments[0], *c.segments[1])
-                 for c in find_conflicts(paths, ids, prox, roadmap, follow_tile_m=follow_tile_m)]
+                 for c in find_conflicts(paths, ids, prox, roadmap, follow_tile_m=follow_tile_m,
+                                         follow_zones="pair")]
     except InfeasibleError:
         zones = _pairwise(paths, owner, prox, roadmap, follow_tile_m)
     if not zones:
@@ -92,7 +93,7 @@ def _pairwise(paths, owner, prox, roadmap, follow_tile_m) -> list[tuple]:
                 continue
             try:
                 found = find_conflicts([paths[p], paths[q]], ("0", "1"), prox, roadmap,
-                                       follow_tile_m=follow_tile_m)
+                                       follow_tile_m=follow_tile_m, follow_zones="pair")
             except InfeasibleError:
                 out.append((p, q, 0, paths[p].n_segments - 1, 0, paths[q].n_segments - 1))
                 continue
