@@ -73,7 +73,19 @@ def heuristic_order(problem: Problem) -> np.ndarray:
     forced = np.flatnonzero(inside.any(axis=1))
     rest = np.setdiff1d(np.arange(C), forced)
     rest = rest[np.lexsort((rest, entry[rest].min(axis=1)))]
-    for c in np.concatenate((forced, rest)):
+    # Only the first visit of a vehicle pair can change the graph: ``reach`` only grows and
+    # stays acyclic, so once a pair is ordered (by an edge or a path) every later conflict
+    # of the same two vehicles is decided by ``reach`` alone, and a forced edge already in
+    # place (or refused) is so again. The loop therefore visits each ordered (winner, loser)
+    # of the forced conflicts and each vehicle pair of the others once, in the same order
+    # (zones per place have many conflicts per pair: the loop was 1.9 s of 100 jam AGVs).
+    fwin = np.where(inside[forced, 0], veh[forced, 0], veh[forced, 1])
+    flose = np.where(inside[forced, 0], veh[forced, 1], veh[forced, 0])
+    _, firsts = np.unique(fwin.astype(np.int64) * V + flose, return_index=True)
+    lo, hi = np.minimum(veh[rest, 0], veh[rest, 1]), np.maximum(veh[rest, 0], veh[rest, 1])
+    _, rfirst = np.unique(lo.astype(np.int64) * V + hi, return_index=True)
+    visit = np.concatenate((forced[np.sort(firsts)], rest[np.sort(rfirst)]))
+    for c in visit:
         a, b = int(veh[c, 0]), int(veh[c, 1])
         if inside[c, 0] or inside[c, 1]:
             win = a if inside[c, 0] else b
@@ -82,7 +94,6 @@ def heuristic_order(problem: Problem) -> np.ndarray:
                 # Two vehicles each standing in the other's zone: the order is forced per
                 # zone, and a per-zone order need not be a vehicle DAG to be feasible (the
                 # LP decides). Keep the graph acyclic by not adding this edge.
-                first[c] = win
                 continue
         elif reach[a, b]:
             win, lose = a, b
@@ -92,13 +103,16 @@ def heuristic_order(problem: Problem) -> np.ndarray:
             key_a = (entry[c, 0], seg_start[c, 0], a)
             key_b = (entry[c, 1], seg_start[c, 1], b)
             win, lose = (a, b) if key_a <= key_b else (b, a)
-        first[c] = win
         if not reach[win, lose]:
             anc = reach[:, win].copy()
             anc[win] = True
             desc = reach[lose].copy()
             desc[lose] = True
             reach[anc] |= desc  # only the ancestors' rows change (|anc| · V, not V²)
+    # Forced conflicts: the vehicle inside; the others: the one the graph puts first.
+    first[forced] = np.where(inside[forced, 0], veh[forced, 0], veh[forced, 1])
+    a, b = veh[rest, 0], veh[rest, 1]
+    first[rest] = np.where(reach[a, b], a, b)
     return first
 
 
@@ -197,19 +211,23 @@ def encounters(problem: Problem) -> np.ndarray:
         return np.empty(0, dtype=int)
     veh = problem.conflict_vehicles
     seg = problem.conflict_segments
-    # Every within-pair candidate couple generated at once (zones sorted by pair).
-    pair = veh[:, 0] * problem.n_vehicles + veh[:, 1]
-    order = np.argsort(pair, kind="stable")
-    ps = pair[order]
-    start = np.flatnonzero(np.r_[True, ps[1:] != ps[:-1]])
-    size = np.diff(np.r_[start, C])
-    grp_start = np.repeat(start, size)  # per sorted zone: its group's first position
-    grp_size = np.repeat(size, size)
-    n_cand = grp_size - (np.arange(C) - grp_start) - 1  # later members of the same group
+    # Candidate couples within a pair: two zones touch only if their a-ranges do, so with
+    # the pair's zones sorted by first a-segment, zone i's candidates are the next zones
+    # whose first a-segment is at most its last + 1 (a contiguous run, found by one
+    # searchsorted): O(C log C + touching couples), not the square of a pair's zone count
+    # (a pair sharing a corridor has one zone per tile).
+    pair = (veh[:, 0] * problem.n_vehicles + veh[:, 1]).astype(np.int64)
+    sa, sb = seg[:, 0], seg[:, 1]
+    big = int(sa.max()) + 2
+    key = pair * big + sa[:, 0]
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    reach = pair[order] * big + sa[order, 1] + 1
+    n_cand = np.searchsorted(ks, reach, side="right") - np.arange(C) - 1
+    n_cand = np.maximum(n_cand, 0)
     i = np.repeat(np.arange(C), n_cand)
     j = i + 1 + (np.arange(i.size) - np.repeat(np.cumsum(n_cand) - n_cand, n_cand))
     zi, zj = order[i], order[j]
-    sa, sb = seg[:, 0], seg[:, 1]
     touch = ((sa[zi, 0] <= sa[zj, 1] + 1) & (sa[zj, 0] <= sa[zi, 1] + 1)
              & (sb[zi, 0] <= sb[zj, 1] + 1) & (sb[zj, 0] <= sb[zi, 1] + 1))
     graph = coo_matrix((np.ones(int(touch.sum())), (zi[touch], zj[touch])), shape=(C, C))

@@ -1,0 +1,182 @@
+"""``python -m benchmarks.places``: zones per place on the jam and random scenarios, 30–300
+AGVs (issue 17).
+
+Per case (``--kinds`` × ``--agvs``; the jam at N AGVs uses N aisles, ``warehouse_jam``'s
+default) it builds the scenario and times, once each (a case at 300 AGVs takes minutes):
+
+* ``paths_s``: routes and segmented paths (the lane proximity table is built here, once per
+  roadmap);
+* ``zones_s``: :meth:`Scenario.to_problem` on the cached paths: the conflict zones
+  (``follow_zones``, default ``place``), the problem's validation and pairwise expansion;
+* ``plan_s``: :func:`traffic_opt.plan` with the defaults (Step 1 ``lp`` with its order
+  search and kinematic rows, Step 2, the verifier with the plane distance check), and its
+  stages as the schedule reports them: ``order_s`` (heuristic, FCFS and the order search),
+  ``lp_build_s``, ``lp_solve_s``, ``smooth_s``, the rest is verification and overheads;
+* the zone count, occupancies, pairwise conflicts, the order rows of the fixed-order LP
+  (between consecutive occupancies of each zone), the objective and the plan's status,
+  whether it verified and the smallest footprint gap in the plane (``min_gap_m``).
+
+``--pair`` adds the cases with ``follow_zones="pair"`` (one zone per tile per vehicle pair,
+the earlier default) for comparison. Outputs in ``--out``: ``places.csv``, ``places.md`` (the
+table, with ``end_to_end_s = zones_s + plan_s``), and ``places.png``: end-to-end time against
+fleet size, log–log, one line per kind, with the fitted slope.
+
+All times are single wall-clock runs on whatever machine runs this; the project's is a
+2-core machine shared with other jobs, so compare ratios within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+
+import traffic_opt as to
+from traffic_opt.geometry import make_scenario
+from traffic_opt.precedence import heuristic_order, zone_sequences
+
+COLUMNS = (
+    "kind",
+    "n_agvs",
+    "follow_zones",
+    "zones",
+    "occupancies",
+    "pairs",
+    "order_rows",
+    "paths_s",
+    "zones_s",
+    "plan_s",
+    "end_to_end_s",
+    "order_s",
+    "lp_build_s",
+    "lp_solve_s",
+    "smooth_s",
+    "objective_s",
+    "status",
+    "verified",
+    "min_gap_m",
+)
+
+
+def measure(kind: str, n: int, follow_zones: str = "place", seed: int = 0) -> dict:
+    t0 = time.perf_counter()
+    sc = make_scenario(kind, n, seed, follow_zones=follow_zones)
+    _ = sc.paths  # routes and segments (cached on the scenario)
+    t1 = time.perf_counter()
+    p = sc.to_problem()
+    t2 = time.perf_counter()
+    plan = to.plan(p)
+    t3 = time.perf_counter()
+    s = plan.schedule
+    rows = zone_sequences(p, heuristic_order(p)).links.size
+    rep = plan.report
+    return dict(
+        kind=kind,
+        n_agvs=n,
+        follow_zones=follow_zones,
+        zones=p.n_zones,
+        occupancies=p.n_occupancies,
+        pairs=p.n_conflicts,
+        order_rows=int(rows),
+        paths_s=t1 - t0,
+        zones_s=t2 - t1,
+        plan_s=t3 - t2,
+        end_to_end_s=t3 - t1,
+        order_s=s.heuristic_time_s,
+        lp_build_s=s.build_time_s,
+        lp_solve_s=s.solve_time_s,
+        smooth_s=plan.smooth_time_s,
+        objective_s=s.extra.get("stage1_objective_s", s.objective),
+        status=str(getattr(plan.status, "value", plan.status)),
+        verified=bool(rep is not None and rep.ok),
+        min_gap_m=(rep.figures.get("min_distance_m", float("nan")) if rep else float("nan")),
+    )
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.3f}" if abs(v) < 1000 else f"{v:.1f}"
+    return str(v)
+
+
+def write_table(rows: list[dict], path: Path) -> None:
+    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    lines += ["| " + " | ".join(_fmt(r[c]) for c in COLUMNS) + " |" for r in rows]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def slope(rows: list[dict]) -> float:
+    """Least-squares slope of log(end-to-end time) against log(N)."""
+    n = np.log([r["n_agvs"] for r in rows])
+    t = np.log([r["end_to_end_s"] for r in rows])
+    return float(np.polyfit(n, t, 1)[0]) if len(rows) >= 2 else float("nan")
+
+
+def write_plot(rows: list[dict], path: Path) -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    slopes = {}
+    for kind in sorted({r["kind"] for r in rows}):
+        mine = sorted(
+            (r for r in rows if r["kind"] == kind and r["follow_zones"] == "place"),
+            key=lambda r: r["n_agvs"],
+        )
+        if not mine:
+            continue
+        k = slope(mine)
+        slopes[kind] = k
+        ax.loglog(
+            [r["n_agvs"] for r in mine],
+            [r["end_to_end_s"] for r in mine],
+            "o-",
+            label=f"{kind} (slope {k:.2f})",
+        )
+    ax.set_xlabel("AGVs")
+    ax.set_ylabel("zones + plan, wall time (s)")
+    ax.set_title("zones per place: end-to-end time (log–log)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return slopes
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--kinds", default="jam,random")
+    ap.add_argument("--agvs", default="30,100,200,300")
+    ap.add_argument("--pair", default="30", help="sizes also run with follow_zones='pair'")
+    ap.add_argument("--out", default="benchmarks/results")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cases = [(k, int(n), "place") for k in args.kinds.split(",") for n in args.agvs.split(",")]
+    cases += [
+        (k, int(n), "pair")
+        for k in args.kinds.split(",")
+        for n in filter(None, args.pair.split(","))
+    ]
+    rows = []
+    for kind, n, fz in cases:
+        row = measure(kind, n, fz)
+        rows.append(row)
+        print(" ".join(f"{c}={_fmt(row[c])}" for c in COLUMNS), flush=True)
+        with open(out / "places.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, COLUMNS)
+            w.writeheader()
+            w.writerows(rows)
+        write_table(rows, out / "places.md")
+    slopes = write_plot(rows, out / "places.png")
+    print("slopes", {k: round(v, 2) for k, v in slopes.items()})
+
+
+if __name__ == "__main__":
+    main()
