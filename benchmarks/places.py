@@ -46,6 +46,7 @@ COLUMNS = (
     "occupancies",
     "pairs",
     "order_rows",
+    "order_nnz",
     "paths_s",
     "zones_s",
     "plan_s",
@@ -61,39 +62,69 @@ COLUMNS = (
 )
 
 
-def measure(kind: str, n: int, follow_zones: str = "place", seed: int = 0) -> dict:
+def measure(
+    kind: str, n: int, follow_zones: str = "place", seed: int = 0, plan: bool = True
+) -> dict:
+    """One case; with ``plan=False`` only the zones and the order rows (their count and
+    nonzeros: a row sums ``ℓ x`` over both vehicles' segments up to the zone, so its
+    nonzeros grow with the path length)."""
     t0 = time.perf_counter()
     sc = make_scenario(kind, n, seed, follow_zones=follow_zones)
     _ = sc.paths  # routes and segments (cached on the scenario)
     t1 = time.perf_counter()
     p = sc.to_problem()
     t2 = time.perf_counter()
-    plan = to.plan(p)
-    t3 = time.perf_counter()
-    s = plan.schedule
-    rows = zone_sequences(p, heuristic_order(p)).links.size
-    rep = plan.report
-    return dict(
+    order = heuristic_order(p)
+    links = zone_sequences(p, order).links
+    seg, veh = p.conflict_segments[links], p.conflict_vehicles[links]
+    side = (veh[:, 0] != order[links]).astype(int)
+    r = np.arange(links.size)
+    nnz = int(np.sum(seg[r, side, 1] + 1 + seg[r, 1 - side, 0]))
+    row = dict(
         kind=kind,
         n_agvs=n,
         follow_zones=follow_zones,
         zones=p.n_zones,
         occupancies=p.n_occupancies,
         pairs=p.n_conflicts,
-        order_rows=int(rows),
+        order_rows=int(links.size),
+        order_nnz=nnz,
         paths_s=t1 - t0,
         zones_s=t2 - t1,
+    )
+    nan = float("nan")
+    row.update(
+        plan_s=nan,
+        end_to_end_s=nan,
+        order_s=nan,
+        lp_build_s=nan,
+        lp_solve_s=nan,
+        smooth_s=nan,
+        objective_s=nan,
+        status="plan not run",
+        verified=False,
+        min_gap_m=nan,
+    )
+    if not plan:
+        return row
+    t2 = time.perf_counter()
+    result = to.plan(p)
+    t3 = time.perf_counter()
+    s = result.schedule
+    rep = result.report
+    row.update(
         plan_s=t3 - t2,
-        end_to_end_s=t3 - t1,
+        end_to_end_s=row["zones_s"] + (t3 - t2),
         order_s=s.heuristic_time_s,
         lp_build_s=s.build_time_s,
         lp_solve_s=s.solve_time_s,
-        smooth_s=plan.smooth_time_s,
+        smooth_s=result.smooth_time_s,
         objective_s=s.extra.get("stage1_objective_s", s.objective),
-        status=str(getattr(plan.status, "value", plan.status)),
+        status=str(getattr(result.status, "value", result.status)),
         verified=bool(rep is not None and rep.ok),
-        min_gap_m=(rep.figures.get("min_distance_m", float("nan")) if rep else float("nan")),
+        min_gap_m=(rep.figures.get("min_distance_m", nan) if rep else nan),
     )
+    return row
 
 
 def _fmt(v) -> str:
@@ -154,6 +185,13 @@ def main(argv=None) -> None:
     ap.add_argument("--kinds", default="jam,random")
     ap.add_argument("--agvs", default="30,100,200,300")
     ap.add_argument("--pair", default="30", help="sizes also run with follow_zones='pair'")
+    ap.add_argument(
+        "--plan-max",
+        type=int,
+        default=100,
+        help="larger fleets get only the zones and the order rows (their LP's "
+        "dense order rows exceed the memory at 200 jam AGVs)",
+    )
     ap.add_argument("--out", default="benchmarks/results")
     args = ap.parse_args(argv)
     out = Path(args.out)
@@ -166,7 +204,11 @@ def main(argv=None) -> None:
     ]
     rows = []
     for kind, n, fz in cases:
-        row = measure(kind, n, fz)
+        try:
+            row = measure(kind, n, fz, plan=n <= args.plan_max)
+        except Exception as exc:  # e.g. random tasks that cannot be placed: keep the others
+            row = dict.fromkeys(COLUMNS, float("nan"))
+            row.update(kind=kind, n_agvs=n, follow_zones=fz, status=f"error: {exc}")
         rows.append(row)
         print(" ".join(f"{c}={_fmt(row[c])}" for c in COLUMNS), flush=True)
         with open(out / "places.csv", "w", newline="") as f:
