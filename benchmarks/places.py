@@ -4,7 +4,8 @@ AGVs (issue 17).
 Per case (``--kinds`` × ``--agvs``; the jam at N AGVs uses N aisles, ``warehouse_jam``'s
 default) it builds the scenario and times, once each (a case at 300 AGVs takes minutes):
 
-* ``paths_s``: routes and segmented paths (the lane proximity table is built here, once per
+* ``paths_s``: routes and segmented paths (random tasks on ``max(30, N)`` aisles, so that N
+  well-formed tasks fit) (the lane proximity table is built here, once per
   roadmap);
 * ``zones_s``: :meth:`Scenario.to_problem` on the cached paths: the conflict zones
   (``follow_zones``, default ``place``), the problem's validation and pairwise expansion;
@@ -69,7 +70,8 @@ def measure(
     nonzeros: a row sums ``ℓ x`` over both vehicles' segments up to the zone, so its
     nonzeros grow with the path length)."""
     t0 = time.perf_counter()
-    sc = make_scenario(kind, n, seed, follow_zones=follow_zones)
+    extra = {"n_aisles": max(30, n)} if kind == "random" else {}  # room for N random tasks
+    sc = make_scenario(kind, n, seed, follow_zones=follow_zones, **extra)
     _ = sc.paths  # routes and segments (cached on the scenario)
     t1 = time.perf_counter()
     p = sc.to_problem()
@@ -127,16 +129,42 @@ def measure(
     return row
 
 
+def _parse(text: str):
+    """A CSV cell back to int, float, bool or str."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return {"True": True, "False": False}.get(text, text)
+
+
 def _fmt(v) -> str:
     if isinstance(v, float):
         return f"{v:.3f}" if abs(v) < 1000 else f"{v:.1f}"
     return str(v)
 
 
-def write_table(rows: list[dict], path: Path) -> None:
+def write_table(rows: list[dict], path: Path, slopes: dict | None = None) -> None:
+    head = [
+        "# Zones per place: jam and random scenarios, 30–300 AGVs (issue 17)",
+        "",
+        "Written by `python -m benchmarks.places` (one run per case; see its docstring for the"
+        " columns). `end_to_end_s` = `zones_s` + `plan_s` (`traffic_opt.plan` with the"
+        " defaults). Fleets above `--plan-max` get the zones and the order rows only:"
+        " `order_nnz` is the nonzeros of the LP's order rows (each sums ℓ·x over both"
+        " vehicles' segments up to the zone).",
+        "",
+    ]
+    if slopes:
+        head += [
+            "Log–log slope of end-to-end time against N (`places.png`): "
+            + ", ".join(f"{k} {v:.2f}" for k, v in slopes.items()),
+            "",
+        ]
     lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     lines += ["| " + " | ".join(_fmt(r[c]) for c in COLUMNS) + " |" for r in rows]
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text("\n".join(head + lines) + "\n")
 
 
 def slope(rows: list[dict]) -> float:
@@ -156,7 +184,13 @@ def write_plot(rows: list[dict], path: Path) -> dict:
     slopes = {}
     for kind in sorted({r["kind"] for r in rows}):
         mine = sorted(
-            (r for r in rows if r["kind"] == kind and r["follow_zones"] == "place"),
+            (
+                r
+                for r in rows
+                if r["kind"] == kind
+                and r["follow_zones"] == "place"
+                and np.isfinite(r["end_to_end_s"])
+            ),
             key=lambda r: r["n_agvs"],
         )
         if not mine:
@@ -193,6 +227,7 @@ def main(argv=None) -> None:
         "dense order rows exceed the memory at 200 jam AGVs)",
     )
     ap.add_argument("--out", default="benchmarks/results")
+    ap.add_argument("--append", action="store_true", help="keep the rows already in --out")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -203,6 +238,11 @@ def main(argv=None) -> None:
         for n in filter(None, args.pair.split(","))
     ]
     rows = []
+    if args.append and (out / "places.csv").exists():
+        with open(out / "places.csv", newline="") as f:
+            for r in csv.DictReader(f):
+                rows.append({c: _parse(r[c]) for c in COLUMNS})
+        rows = [r for r in rows if (r["kind"], r["n_agvs"], r["follow_zones"]) not in cases]
     for kind, n, fz in cases:
         try:
             row = measure(kind, n, fz, plan=n <= args.plan_max)
@@ -217,6 +257,7 @@ def main(argv=None) -> None:
             w.writerows(rows)
         write_table(rows, out / "places.md")
     slopes = write_plot(rows, out / "places.png")
+    write_table(rows, out / "places.md", slopes)
     print("slopes", {k: round(v, 2) for k, v in slopes.items()})
 
 
