@@ -215,14 +215,10 @@ def run(args) -> int:
     return args.run(args)
 
 
-def run_vehicles(args) -> int:
-    import time
-
-    import numpy as np
-
-    from ..sim import SafetyMonitor, VehicleLimits
-    from ..vda5050 import OrderSettings, Route
-    from ..vda5050.vehicle import Fleet, SimulatedVehicle
+def _fleet(args):
+    """The scenario, its itineraries and the order settings of ``vehicles`` and ``run``
+    (logging set up; a bad setting is named by its option)."""
+    from ..vda5050 import OrderSettings
 
     _logging(args.verbose)
     sc, its = fleet_scenario(args)
@@ -230,6 +226,19 @@ def run_vehicles(args) -> int:
         settings = OrderSettings(manufacturer=args.manufacturer, interface=args.interface)
     except ProblemError as exc:
         raise ProblemError(exc.reason, f"--{exc.path}") from None
+    return sc, its, settings
+
+
+def run_vehicles(args) -> int:
+    import time
+
+    import numpy as np
+
+    from ..sim import SafetyMonitor, VehicleLimits
+    from ..vda5050 import Route
+    from ..vda5050.vehicle import Fleet, SimulatedVehicle
+
+    sc, its, settings = _fleet(args)
     limits = VehicleLimits(a_max_mps2=sc.a_max_mps2 or 1.0, j_max_mps3=sc.j_max_mps3 or 2.0)
     vehicles = [
         SimulatedVehicle(
@@ -284,15 +293,9 @@ def run_vehicles(args) -> int:
 
 def run_master(args) -> int:
     from ..tms import TMS
-    from ..vda5050 import OrderSettings
     from ..vda5050.master import MasterControl
 
-    _logging(args.verbose)
-    sc, its = fleet_scenario(args)
-    try:
-        settings = OrderSettings(manufacturer=args.manufacturer, interface=args.interface)
-    except ProblemError as exc:
-        raise ProblemError(exc.reason, f"--{exc.path}") from None
+    sc, its, settings = _fleet(args)
     tms = TMS(
         sc.roadmap,
         clearance_time_s=args.clearance,
