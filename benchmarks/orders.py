@@ -315,8 +315,10 @@ def write_report(out: Path, header: str) -> None:
         lines += ["## Closed loop\n",
                   "The default TMS (`lp` + `paper`, period 1 s), with the order improvement "
                   "(`order_budget_s=\"auto\"`: 15 % of the period, the previous tick's order "
-                  "first) and without (`0`: the cascade's first feasible order). Missions: 10 "
-                  "pallets, `mission_layout(N, n_aisles=10, n_loading_gates=4)`.\n",
+                  "first) and without (`0`: the cascade's first feasible order), driving "
+                  "physical vehicles (within a_max/j_max, the simulation's default since "
+                  "issue 20). Missions: 10 pallets, `mission_layout(N, n_aisles=10, "
+                  "n_loading_gates=4)`.\n",
                   "| scenario | N | seed | TMS | mission s | ticks | failed | collisions | "
                   "tick median ms | p90 ms | max ms | ticks over the period |",
                   "|---|---|---|---|---|---|---|---|---|---|---|---|"]
