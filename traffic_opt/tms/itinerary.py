@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
 from functools import cached_property
@@ -95,14 +96,25 @@ class Itinerary:
         return float(self.leg_start_m[-1])
 
     @cached_property
-    def key(self) -> tuple:
-        """A hashable identity of the itinerary's content: its legs' lanes, segment bounds and
-        speed bounds, its dwells and its start. Two itineraries built alike (a simulation
-        that undoes an assignment after a failed tick and makes it again) share their key,
-        so the TMS keeps its zone table and the crossing orders named by it."""
-        legs = tuple((tuple(int(k) for k in leg.route.lanes), leg.bounds_m.tobytes(),
-                      leg.v_min_mps.tobytes(), leg.v_max_mps.tobytes()) for leg in self.legs)
-        return (legs, self.dwell_s, self.dwell_length_m, self.a_plan_mps2, self.start_m)
+    def key(self) -> bytes:
+        """An identity of the itinerary's content: a 128-bit digest of its legs' lanes,
+        segment bounds and speed bounds, its dwells and its start. Two itineraries built
+        alike (a simulation that undoes an assignment after a failed tick and makes it
+        again) share their key, so the TMS keeps its zone table and the crossing orders
+        named by it. A digest, not the content itself: the TMS hashes one key per zone and
+        tick, and a short ``bytes`` caches its hash."""
+        h = hashlib.blake2b(digest_size=16)
+        h.update(np.int64(len(self.legs)).tobytes())
+        for leg in self.legs:
+            parts = (np.asarray(leg.route.lanes, dtype=np.int64), leg.bounds_m,
+                     leg.v_min_mps, leg.v_max_mps)
+            for a in parts:  # each array after its length, so that no two layouts collide
+                a = np.ascontiguousarray(a)
+                h.update(np.int64(a.size).tobytes())
+                h.update(a.tobytes())
+        h.update(np.array([*self.dwell_s, self.dwell_length_m, self.a_plan_mps2,
+                           self.start_m], dtype=float).tobytes())
+        return h.digest()
 
     @cached_property
     def _layout(self):

@@ -323,10 +323,11 @@ class TMS:
             The tick's problem.
         budget_s
             Wall-clock time this call may take (:meth:`tick` passes what is left of the
-            period). The order improvement and the MILP of last resort get what is left of
-            it once :attr:`STEP2_RESERVE` of the period is kept for Step 2 and the
-            verifier; the first feasible candidate order is always solved and smoothed.
-            ``None``: only their own limits.
+            period). The order improvement gets what is left of it once
+            :attr:`STEP2_RESERVE` of the period is kept for Step 2 and the verifier, and the
+            MILP of last resort is waited for until then (it goes on in the background);
+            the first feasible candidate order is always solved and smoothed. ``None``: the
+            improvement's own budget, and the MILP in this call.
 
         In the ``"drivable"`` pipeline, when no crossing order is feasible with the kinematic
         rows (the MILP of last resort included), the tick plans once more without them: a

@@ -18,7 +18,7 @@ from ..precedence import fcfs_order, heuristic_order
 from ..problem import Problem
 from ..schedule import Schedule, Status
 
-__all__ = ["MIN_MILP_S", "ORDER_RULES", "BackgroundSearch", "OrderCascade", "fcfs_order"]
+__all__ = ["ORDER_RULES", "BackgroundSearch", "OrderCascade", "fcfs_order"]
 
 
 def _inside(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
@@ -30,10 +30,6 @@ def _inside(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
 
 ORDER_RULES = ("fcfs", "heuristic")  # the values of ``TMS(order_rule=...)``
 
-#: The least time (s) worth giving the MILP of :meth:`OrderCascade.exact`: below it HiGHS
-#: rarely gets past its presolve, and the tick fails fast instead.
-MIN_MILP_S = 0.02
-
 
 @dataclass(frozen=True)
 class OrderCascade:
@@ -42,8 +38,8 @@ class OrderCascade:
     1. First-come-first-served per encounter (:func:`fcfs_order`), with ``rule="fcfs"``;
     2. the previous plan's order on the zones it knew, FCFS on new ones (:meth:`held_order`);
     3. the precedence-graph heuristic (:func:`~traffic_opt.precedence.heuristic_order`);
-    4. as a last resort the exact MILP within ``milp_time_limit_s``, or less if the tick's
-       deadline is nearer (:meth:`exact`).
+    4. as a last resort the exact MILP, to its first solution within ``milp_time_limit_s``
+       (:meth:`exact`; the TMS runs it in the background, :class:`BackgroundSearch`).
 
     :meth:`candidates` yields 1–3, each built only when asked for (the heuristic costs
     milliseconds on thousands of zones), or with ``held_first`` the held order first (a
@@ -128,28 +124,24 @@ class OrderCascade:
         lp = formulations.create("lp", {"kinematic": False, "diagnose": False})
         return lp.solve(problem, order=order).status == Status.OPTIMAL
 
-    def exact(self, problem: Problem, *, kinematic: bool = False,
-              time_limit_s: float | None = None) -> tuple[Schedule | None, str]:
+    def exact(self, problem: Problem, *, kinematic: bool = False
+              ) -> tuple[Schedule | None, str]:
         """The MILP's schedule (it chooses the order), or ``None`` and why there is none.
 
         For when no candidate order is feasible (e.g. a precedence cycle after a new
-        assignment). ``kinematic``: with the ``lp`` kinematic rows. ``time_limit_s`` (what
-        is left of the tick) lowers :attr:`milp_time_limit_s`; below
-        :data:`MIN_MILP_S` the MILP is not started. HiGHS is called directly: through
-        cvxpy, the first call of a process would spend about 0.4 s importing cvxpy alone.
-        The search stops at its first solution (``max_solutions=1``): any feasible order
-        ends the wait, and the order search improves it from the next tick on.
+        assignment). ``kinematic``: with the ``lp`` kinematic rows. Within
+        :attr:`milp_time_limit_s`; the TMS runs it in the background
+        (:class:`BackgroundSearch`) so that no tick waits for it past its period. HiGHS is
+        called directly: through cvxpy, the first call of a process would spend about 0.4 s
+        importing cvxpy alone. The search stops at its first solution
+        (``max_solutions=1``): any feasible order ends the wait, and the order search
+        improves it from the next tick on.
         """
-        limit = self.milp_time_limit_s
-        if time_limit_s is not None:
-            limit = min(limit, time_limit_s)
-        if limit < MIN_MILP_S:
-            return None, f"the tick had {1e3 * max(limit, 0.0):.0f} ms left for it"
         why = "it found none within its time limit"
         try:
             exact = api.solve(problem, "milp", fallback=False, diagnose=False,  # not read
-                              time_limit_s=limit, kinematic=kinematic, backend="direct",
-                max_solutions=1, start="heuristic")
+                              time_limit_s=self.milp_time_limit_s, kinematic=kinematic,
+                              backend="direct", max_solutions=1, start="heuristic")
         except InfeasibleError:
             return None, "it proves that none exists"
         except SolverError as exc:
@@ -204,20 +196,22 @@ class BackgroundSearch:
         ``problem`` itself (then it is taken), else ``None``."""
         if self._future is None or not self._future.done() or self._problem is not problem:
             return None
-        future, self._future, self._problem = self._future, None, None
-        return future.result()
+        return self._take()
 
     def take_order(self) -> dict | None:
         """The finished search's order, ``{zone key: first vehicle id}``, taken once;
         ``None`` if none has finished with a schedule."""
         if self._future is None or not self._future.done():
             return None
-        future, self._future, self._problem = self._future, None, None
-        schedule = future.result()[0]
+        schedule = self._take()[0]
         if schedule is None or schedule.order_first is None:
             return None
         ids = schedule.problem.vehicle_ids  # order_first holds vehicle indices
         return dict(zip(self._keys, (ids[i] for i in schedule.order_first.tolist())))
+
+    def _take(self) -> tuple[Schedule | None, str]:
+        future, self._future, self._problem = self._future, None, None
+        return future.result()
 
     def __getstate__(self):  # a TMS is picklable (e.g. to a Dask worker); the search is not
         return {"_pool": None, "_future": None, "_problem": None, "_keys": ()}
