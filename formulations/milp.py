@@ -199,15 +199,13 @@ class MILP(Formulation):
         self.kinematic = kinematic
         self.start = start
         self.mip_gap = mip_gap
-        if max_solutions is not None and not (
-                isinstance(max_solutions, int) and not isinstance(max_solutions, bool)
-                and max_solutions >= 1):
-            raise ProblemError(f"must be None or an integer >= 1, got {max_solutions!r}",
-                               "max_solutions")
         self.max_solutions = max_solutions
         self.diagnose = diagnose
 
     def _solve(self, problem: Problem, *, warm_start=None, order=None) -> Schedule:
+        m = self.max_solutions  # checked here, as every option: __init__ only stores them
+        if m is not None and not (isinstance(m, int) and not isinstance(m, bool) and m >= 1):
+            raise ProblemError(f"must be None or an integer >= 1, got {m!r}", "max_solutions")
         backend = self.backend or "highs"
         t_start = time.perf_counter()
         deadline = None if self.time_limit_s is None else t_start + float(self.time_limit_s)

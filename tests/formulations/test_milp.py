@@ -315,4 +315,6 @@ def test_max_solutions_stops_at_a_verified_order_no_better_than_the_optimum(back
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True, "1"])
 def test_max_solutions_must_be_a_positive_integer(bad):
     with pytest.raises(to.ProblemError, match="max_solutions"):
-        MILP(max_solutions=bad)
+        MILP(max_solutions=bad).solve(small_problem("lanes4_0"))
+    with pytest.raises(to.ProblemError, match="max_solutions"):  # set_params is checked too
+        MILP().set_params(max_solutions=bad).solve(small_problem("lanes4_0"))
