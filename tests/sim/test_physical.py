@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.sim.traces import zone_occupancy
 from traffic_opt.geometry import build_warehouse, segment_route, shortest_route
 from traffic_opt.sim import Disturbance, Disturbances, SimConfig, Simulation
 from traffic_opt.tms import TMS, Itinerary, zone_table
@@ -91,17 +92,6 @@ def test_plans_within_the_limits_are_driven_as_by_the_ideal_vehicles(crossing):
     assert phys.max_lag_s <= 1e-9 and phys.mission_time_s == ideal.mission_time_s
 
 
-def _occupancy(result, its, zone):
-    ranges = {"A": (zone[2], zone[3]), "B": (zone[4], zone[5])}
-    out = {}
-    for t, v, s in result.trace:
-        f, last = ranges[v]
-        b = its[v].bounds_m
-        if s == s and b[f] <= s < b[last + 1]:
-            out.setdefault(v, []).append(t)
-    return {v: (min(x), max(x)) for v, x in out.items()}
-
-
 def test_a_braking_case_is_driven_early_and_the_hold_keeps_the_crossing_free(crossing):
     """B stops for 6 s in the crossing (a disturbance, braking at up to a_brake); the default
     TMS's plans ask A for more than a_max to stop before the zone. A brakes within a_max,
@@ -112,7 +102,7 @@ def test_a_braking_case_is_driven_early_and_the_hold_keeps_the_crossing_free(cro
     stop = Disturbances((Disturbance("B", 5.0, 6.0, 0.0),))
     r = _run(rm, its, TMS(rm), disturbances=stop)
     assert r.completed and not r.monitor.collisions
-    occ = _occupancy(r, its, zones[0])
+    occ = zone_occupancy(r, its, zones[0])
     assert occ["B"][1] < occ["A"][0]
     assert r.planned_peak_a_mps2 > A_MAX  # the plans ask for more than the vehicles can do
     pos = _positions(r)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.sim.traces import zone_occupancy
 from traffic_opt.geometry import build_warehouse, segment_route, shortest_route
 from traffic_opt.sim import (
     Disturbance,
@@ -32,18 +33,6 @@ def crossing():
     return rm, its
 
 
-def _occupancy(result, its, zone):
-    """Per vehicle, the times its arc position lies in the zone's segment range."""
-    ranges = {"A": (zone[2], zone[3]), "B": (zone[4], zone[5])}
-    out = {}
-    for t, v, s in result.trace:
-        f, last = ranges[v]
-        b = its[v].bounds_m
-        if s == s and b[f] <= s < b[last + 1]:
-            out.setdefault(v, []).append(t)
-    return {v: (min(x), max(x)) for v, x in out.items()}
-
-
 def _run(rm, its, *, period_s=1.0, hold=True, disturbances=None, coordinate=True,
          ideal=False):
     tms = TMS(rm, period_s=period_s, coordinate=coordinate)
@@ -58,19 +47,19 @@ def test_delay_of_the_first_vehicle_keeps_the_crossing_safe(crossing):
     zones = zone_table([its["A"], its["B"]], rm, tms.proximity)
     assert len(zones) == 1
     base = _run(rm, its)
-    first = base.ticks and _occupancy(base, its, zones[0])
+    first = base.ticks and zone_occupancy(base, its, zones[0])
     assert first["B"][1] < first["A"][0]  # undisturbed: B crosses first
     # B stops for 6 s while it is in the zone, just before A's planned entry.
     stop = Disturbances((Disturbance("B", 5.0, 6.0, 0.0),))
     for period in (1.0, 5.0):
         r = _run(rm, its, period_s=period, disturbances=stop)
-        occ = _occupancy(r, its, zones[0])
+        occ = zone_occupancy(r, its, zones[0])
         assert r.completed and not r.monitor.collisions
         assert occ["B"][1] < occ["A"][0], occ  # valid order: B leaves before A enters
         assert r.mission_time_s > base.mission_time_s
     # Without the local controllers' hold, the 5 s plan lets A into the occupied zone.
     bad = _run(rm, its, period_s=5.0, hold=False, disturbances=stop)
-    occ = _occupancy(bad, its, zones[0])
+    occ = zone_occupancy(bad, its, zones[0])
     assert occ["A"][0] < occ["B"][1]
     assert bad.monitor.collisions
 
