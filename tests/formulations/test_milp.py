@@ -15,6 +15,7 @@ from scipy.optimize import linprog
 
 import traffic_opt as to
 from formulations.milp import MILP, big_m, milp_program
+from tests.enumeration import best_over_orders
 from traffic_opt.synthetic import crossing_lanes
 
 REL = 1e-5
@@ -233,19 +234,10 @@ def test_kinematic_milp_is_the_best_order_of_the_kinematic_lp_by_enumeration():
     """With limits, ``milp`` (kinematic rows by default, as ``lp``) is the best crossing order
     of the kinematic LP: checked against all 2^C orders, each solved as an LP with the
     rows; the rows cost time against the paper's problem (``kinematic=False``)."""
-    from formulations import backends
-    from formulations.lp import order_lp
-
     p = crossing_lanes(3, n_segments=12, release_spread_s=1.0, seed=2, a_max_mps2=1.0,
                        j_max_mps3=2.0)
     assert 1 <= p.n_conflicts <= 6
-    veh = p.conflict_vehicles
-    best = np.inf
-    for bits in itertools.product((0, 1), repeat=p.n_conflicts):
-        prog = order_lp(p, veh[np.arange(p.n_conflicts), np.array(bits)], kinematic=True)
-        res = backends.solve(prog, "direct")
-        if res.x is not None and res.status.value == "optimal":
-            best = min(best, float(prog.c @ res.x))
+    best = best_over_orders(p, kinematic=True)
     exact = to.solve(p, "milp", backend="direct")
     assert exact.objective == pytest.approx(best, rel=1e-6)
     plain = to.solve(p, "milp", backend="direct", kinematic=False)

@@ -17,10 +17,10 @@ import pytest
 
 import formulations
 import traffic_opt as to
-from formulations import backends
-from formulations.lp import LP, order_lp
+from formulations.lp import LP
 from formulations.order_search import Relaxation, order_graph_acyclic, search
 from formulations.timing import SAFETY_MARGIN_S, first_side
+from tests.enumeration import best_over_orders
 from tests.formulations.test_milp import brute_force, small_problem
 from traffic_opt.precedence import fcfs_order, heuristic_order, vehicle_order_graph
 from traffic_opt.synthetic import crossing_lanes
@@ -129,13 +129,7 @@ def test_kinematic_rows_are_those_of_lp_and_the_result_is_bounded_by_enumeration
     p = crossing_lanes(4, n_segments=12, release_spread_s=1.5, seed=seed, a_max_mps2=1.0,
                        j_max_mps3=2.0)
     assert 1 <= p.n_conflicts <= 6
-    veh = p.conflict_vehicles
-    best = np.inf
-    for bits in itertools.product((0, 1), repeat=p.n_conflicts):
-        prog = order_lp(p, veh[np.arange(p.n_conflicts), np.array(bits)], kinematic=True)
-        res = backends.solve(prog, "direct")
-        if res.status == to.Status.OPTIMAL and res.x is not None:
-            best = min(best, float(prog.c @ res.x))
+    best = best_over_orders(p, kinematic=True)
     s = to.solve(p, "lp", **EXACT)
     again = to.solve(p, "lp", order=s.order_first)  # the kinematic LP of that order
     assert s.objective == pytest.approx(again.objective, rel=1e-9)
