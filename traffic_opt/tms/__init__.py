@@ -76,6 +76,7 @@ Modules: :mod:`.itinerary` (:class:`Itinerary`), :mod:`.zones` (:func:`zone_tabl
 :class:`TickRecord`) and :mod:`.manager` (:class:`TMS`).
 """
 
+from .horizon import zone_key
 from .itinerary import Itinerary
 from .manager import PIPELINES, TMS
 from .ordering import fcfs_order
@@ -83,4 +84,4 @@ from .state import ActivePlan, TickRecord, VehicleState
 from .zones import zone_table
 
 __all__ = ["PIPELINES", "TMS", "ActivePlan", "Itinerary", "TickRecord", "VehicleState",
-           "fcfs_order", "zone_table"]
+           "fcfs_order", "zone_key", "zone_table"]

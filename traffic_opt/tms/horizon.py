@@ -21,10 +21,10 @@ from formulations import Reference
 from ..geometry.conflicts import unchecked_conflict
 from ..kinematics import mean_reachable_speed
 from ..problem import Geometry, PathGeometry, Problem, Vehicle
-from .itinerary import readonly
+from .itinerary import Itinerary, readonly
 from .state import ActivePlan, VehicleState
 
-__all__ = ["MERGE_S", "Horizon", "HorizonBuilder"]
+__all__ = ["MERGE_S", "Horizon", "HorizonBuilder", "zone_key"]
 
 # With ``continuation``: a partial first segment the vehicle leaves within this time (at its
 # current speed) is merged into the next one (see ``HorizonBuilder.build``).
@@ -40,9 +40,9 @@ class Horizon:
     problem
         The problem from the tick time on (vehicle ``i`` is the ``i``-th moving state).
     keys
-        One identity per conflict that is stable across ticks: ``(id_a, id_b, itinerary a,
-        itinerary b, first segment a, first segment b)`` (itineraries by their ``key``, segments
-        in the itineraries' global numbering). The crossing order of the previous plan is
+        One identity per conflict that is stable across ticks (:func:`zone_key`: the two
+        vehicles, their itineraries by content, the zone's first segment on each in the
+        itineraries' global numbering). The crossing order of the previous plan is
         looked up by them (:meth:`OrderCascade.held_order
         <traffic_opt.tms.ordering.OrderCascade.held_order>`).
     s_now_m
@@ -55,6 +55,14 @@ class Horizon:
     keys: tuple
     s_now_m: np.ndarray
     reference: Reference | None = None
+
+
+def zone_key(vehicle_a: str, vehicle_b: str, itinerary_a: Itinerary, itinerary_b: Itinerary,
+             first_a: int, first_b: int) -> tuple:
+    """A zone's identity across ticks (see :attr:`Horizon.keys`): the two vehicles, their
+    itineraries by :attr:`~traffic_opt.tms.Itinerary.key`, and the zone's first segment on
+    each, in the itineraries' global numbering."""
+    return (vehicle_a, vehicle_b, itinerary_a.key, itinerary_b.key, int(first_a), int(first_b))
 
 
 @dataclass(frozen=True)
@@ -232,9 +240,8 @@ class HorizonBuilder:
             prev = active.order if active is not None else {}
             for r in both.tolist():
                 ia, ib = int(a[r]), int(b[r])
-                key = (ids[ia], ids[ib], states[ia].itinerary.key, states[ib].itinerary.key,
-                       int(fa[r]), int(fb[r]))
-                first = prev.get(key)
+                first = prev.get(zone_key(ids[ia], ids[ib], states[ia].itinerary,
+                                          states[ib].itinerary, fa[r], fb[r]))
                 if first is None:  # the one closer to leaving the zone keeps precedence
                     left_a = states[ia].itinerary.bounds_m[la[r] + 1] - s_now[ia]
                     left_b = states[ib].itinerary.bounds_m[lb[r] + 1] - s_now[ib]
@@ -246,9 +253,9 @@ class HorizonBuilder:
         keep = ~drop
         rows = zip(a[keep].tolist(), b[keep].tolist(), nfa[keep].tolist(), nla[keep].tolist(),
                    nfb[keep].tolist(), nlb[keep].tolist(), fa[keep].tolist(), fb[keep].tolist())
-        its = [st.itinerary.key for st in states]
+        its = [st.itinerary for st in states]
         conflicts, keys = [], []
         for ia, ib, f0, l0, f1, l1, ga, gb in rows:
             conflicts.append(unchecked_conflict((ids[ia], ids[ib]), ((f0, l0), (f1, l1))))
-            keys.append((ids[ia], ids[ib], its[ia], its[ib], ga, gb))
+            keys.append(zone_key(ids[ia], ids[ib], its[ia], its[ib], ga, gb))
         return conflicts, keys

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ProblemError
-from ..tms import TMS, Itinerary, TickRecord, zone_table
+from ..tms import TMS, Itinerary, TickRecord, zone_key, zone_table
 from .orders import DEFAULTS, OrderSettings, header, order_message, topic
 from .route import Route
 from .schema import validate, validator
@@ -416,13 +416,8 @@ class MasterControl:
             else:
                 first = None
                 if act is not None:
-                    key = (
-                        self.ids[a],
-                        self.ids[b],
-                        vs[a].itinerary.key,
-                        vs[b].itinerary.key,
-                        fa,
-                        fb,
+                    key = zone_key(
+                        self.ids[a], self.ids[b], vs[a].itinerary, vs[b].itinerary, fa, fb
                     )
                     who = act.order.get(key)
                     first = None if who is None else self.ids.index(who)
