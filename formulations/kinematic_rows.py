@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from traffic_opt.kinematics import min_travel_time
+from traffic_opt.kinematics import min_travel_time, rest_to_rest_time
 from traffic_opt.problem import Problem
 
 from .timing import bounds
@@ -128,46 +128,103 @@ def _range_rows(problem: Problem, flat_first: np.ndarray, count: np.ndarray, rhs
     return _Rows(row, col, -problem.length_m[col], np.asarray(rhs, dtype=float), key)
 
 
+def _legs(problem: Problem):
+    """Per flat segment k, the stretch between rest nodes that holds it (the path ends and
+    the vehicles' rest nodes, :attr:`~traffic_opt.problem.Vehicle.stop_boundaries`): the
+    flat index of its first segment and the flat index one past its last."""
+    first, stop = np.empty(problem.n_segments, dtype=int), np.empty(problem.n_segments, dtype=int)
+    for i, v in enumerate(problem.vehicles):
+        a, n = int(problem.offsets[i]), v.n_segments
+        cuts = np.concatenate(([0], v.stop_boundaries, [n]))
+        leg = np.searchsorted(cuts, np.arange(n), side="right") - 1
+        first[a : a + n] = a + cuts[leg]
+        stop[a : a + n] = a + cuts[leg + 1]
+    return first, stop
+
+
+def _stretch_sums(problem: Problem, values: np.ndarray, first: np.ndarray, stop: np.ndarray):
+    """Per flat segment k, ``Σ values[first[k] : k + 1]`` and ``Σ values[k : stop[k]]``:
+    per-vehicle cumulative sums from both path ends, so that a path without rest nodes
+    gets the very sums (bit for bit) of a plain ``cumsum``."""
+    veh = problem.segment_vehicle
+    slot = np.arange(problem.n_segments) + veh  # time-layout index of each segment entry
+    fwd = np.zeros(problem.n_segments + problem.n_vehicles)  # Σ before each entry
+    bwd = np.zeros_like(fwd)  # Σ from each entry to the path end
+    for i in range(problem.n_vehicles):
+        a, b = problem.offsets[i], problem.offsets[i + 1]
+        fwd[a + i + 1 : b + i + 1] = np.cumsum(values[a:b])
+        bwd[a + i : b + i] = np.cumsum(values[a:b][::-1])[::-1]
+    return fwd[slot + 1] - fwd[first + veh], bwd[slot] - bwd[stop + veh]
+
+
 def _ramp(problem: Problem, a_mps2: np.ndarray, j_mps3: np.ndarray):
-    """Per flat segment k: whether its vehicle has a finite ``a_mps2``, the least time from
-    the start to the end of k and from the entry of k to the goal at rest, and the same at
-    free flow (see :func:`_end_rows`)."""
+    """Per flat segment k: whether its vehicle has a finite ``a_mps2``, the first segment
+    and the end of its stretch between rest nodes (:func:`_legs`), the least time from the
+    start of the stretch to the end of k and from the entry of k to the stretch's end at
+    rest, and the same at free flow (see :func:`_end_rows`). A stretch that starts at the
+    path start starts from ``(v0, a0)``, one after a rest node from rest."""
     veh = problem.segment_vehicle
     off = problem.offsets
     free = problem.length_m / problem.v_max_mps
-    start_m = np.concatenate([v.segment_start_m[:-1] for v in problem.vehicles])
-    end_m = np.concatenate([v.segment_start_m[1:] for v in problem.vehicles])
-    total_m = end_m[off[1:] - 1][veh]
-    free_start = np.concatenate([np.cumsum(free[off[i] : off[i + 1]])
-                                 for i in range(problem.n_vehicles)])
-    free_end = np.concatenate([np.cumsum(free[off[i] : off[i + 1]][::-1])[::-1]
-                               for i in range(problem.n_vehicles)])
+    first, stop = _legs(problem)
+    starts = np.concatenate([v.segment_start_m for v in problem.vehicles])
+    s_at = starts[np.arange(problem.n_segments) + veh]  # arc length at each segment entry
+    end_m = s_at + problem.length_m
+    origin_m = starts[first + veh]
+    goal_m = starts[stop + veh]
+    free_start, free_end = _stretch_sums(problem, free, first, stop)
     has = np.isfinite(a_mps2)[veh]
     a = np.where(has, a_mps2[veh], 1.0)
     j = j_mps3[veh]
-    a0 = _vehicle_array(problem, "a0_mps2")[veh]
-    v0 = _vehicle_array(problem, "v0_mps")[veh]
-    t_start = min_travel_time(end_m, v0, a, j, np.nan_to_num(a0))
-    t_end = min_travel_time(total_m - start_m, 0.0, a, j)
-    return has, t_start, t_end, free_start, free_end
+    at_path_start = first == off[veh]
+    a0 = np.where(at_path_start, _vehicle_array(problem, "a0_mps2")[veh], 0.0)
+    v0 = np.where(at_path_start, _vehicle_array(problem, "v0_mps")[veh], 0.0)
+    t_start = min_travel_time(end_m - origin_m, v0, a, j, np.nan_to_num(a0))
+    t_end = min_travel_time(goal_m - s_at, 0.0, a, j)
+    return has, first, stop, t_start, t_end, free_start, free_end
 
 
 def _end_rows(problem: Problem, a_mps2: np.ndarray, j_mps3: np.ndarray) -> list[_Rows]:
     """Start and end rows of every vehicle with a finite acceleration limit ``a_mps2[i]``
-    (and jerk limit ``j_mps3[i]``, NaN for none)."""
+    (and jerk limit ``j_mps3[i]``, NaN for none), on every stretch between rest nodes."""
     veh = problem.segment_vehicle
     off = problem.offsets
     local = np.arange(problem.n_segments) - off[veh]
-    has, t_start, t_end, free_start, free_end = _ramp(problem, a_mps2, j_mps3)
-    # Start: Σ_{j≤k} ℓ_j x_j ≥ t_min(S_{k+1}); only rows that bind beyond v_max.
+    has, first, stop, t_start, t_end, free_start, free_end = _ramp(problem, a_mps2, j_mps3)
+    # Start: Σ_{first≤j≤k} ℓ_j x_j ≥ t_min(S_{k+1} − S_first); only rows that bind beyond
+    # v_max.
     k = np.flatnonzero(has & (t_start > free_start + 1e-12))
-    start = _range_rows(problem, off[veh[k]], local[k] + 1, -t_start[k],
+    start = _range_rows(problem, first[k], k - first[k] + 1, -t_start[k],
                         (veh[k], np.full(k.size, 3), local[k]))
-    # End: Σ_{j≥k} ℓ_j x_j ≥ t_min(S_n − S_k) from rest (time reversal of a stop).
+    # End: Σ_{k≤j<stop} ℓ_j x_j ≥ t_min(S_stop − S_k) from rest (time reversal of a stop).
     k = np.flatnonzero(has & (t_end > free_end + 1e-12))
-    end = _range_rows(problem, k, np.diff(off)[veh[k]] - local[k], -t_end[k],
+    end = _range_rows(problem, k, stop[k] - k, -t_end[k],
                       (veh[k], np.full(k.size, 4), local[k]))
-    return [start, end]
+    return [start, end, _stretch_rows(problem, a_mps2, j_mps3, has, first, stop)]
+
+
+def _stretch_rows(problem: Problem, a_mps2, j_mps3, has, first, stop) -> _Rows:
+    """Rest to rest over a stretch of length D next to a rest node: accelerating and
+    braking both, it takes at least :func:`~traffic_opt.kinematics.rest_to_rest_time`,
+    more than either the start or the end rows say (a one-segment stretch
+    between two rest nodes has no ratio rows either). Only on the stretches of vehicles with
+    rest nodes (whole paths keep their rows as they were), and not on a first stretch
+    that starts moving (v0 or a0 ≠ 0)."""
+    veh = problem.segment_vehicle
+    off = problem.offsets
+    n_stops = np.array([v.stop_boundaries.size for v in problem.vehicles])
+    moving = np.array([v.v0_mps != 0 or v.a0_mps2 != 0 for v in problem.vehicles])
+    k = np.flatnonzero(has & (first == np.arange(problem.n_segments)))  # stretch heads
+    k = k[(n_stops[veh[k]] > 0) & ~((k == off[veh[k]]) & moving[veh[k]])]
+    starts = np.concatenate([v.segment_start_m for v in problem.vehicles])
+    d = starts[stop[k] + veh[k]] - starts[k + veh[k]]
+    t = rest_to_rest_time(d, a_mps2[veh[k]], j_mps3[veh[k]])
+    free = problem.length_m / problem.v_max_mps
+    cum = np.concatenate(([0.0], np.cumsum(free)))
+    keep = t > cum[stop[k]] - cum[k] + 1e-12
+    k, t = k[keep], t[keep]
+    local = k - off[veh[k]]
+    return _range_rows(problem, k, stop[k] - k, -t, (veh[k], np.full(k.size, 5), local))
 
 
 def ramp_times(problem: Problem, a_max_default_mps2: float | None = None
@@ -179,18 +236,17 @@ def ramp_times(problem: Problem, a_max_default_mps2: float | None = None
     of segment k the goal is at least ``t_end[k]`` away; ``-inf`` where the vehicle has no
     limit or where the row is left out (it binds nowhere beyond v_max, or no speeds within
     the bounds satisfy it). Both are differences of segment entry times: the fixed-order
-    LP's relaxation in :mod:`formulations.order_search` keeps them exactly.
+    LP's relaxation in :mod:`formulations.order_search` keeps them exactly. On a path with
+    rest nodes the rows start (end) at the last rest node before (the next one after) k,
+    not at the release (the arrival): read from the release they are weaker, so the
+    relaxation stays a lower bound.
     """
     a_max = _vehicle_array(problem, "a_max_mps2", a_max_default_mps2)
     j_max = _vehicle_array(problem, "j_max_mps3")
-    has, t_start, t_end, free_start, free_end = _ramp(
+    has, first, stop, t_start, t_end, free_start, free_end = _ramp(
         problem, MIN_JERK_ACCEL_SHARE * a_max, MIN_JERK_JERK_SHARE * j_max)
-    off = problem.offsets
-    slow = problem.length_m / problem.v_min_mps
-    slow_start = np.concatenate([np.cumsum(slow[off[i] : off[i + 1]])
-                                 for i in range(problem.n_vehicles)])
-    slow_end = np.concatenate([np.cumsum(slow[off[i] : off[i + 1]][::-1])[::-1]
-                               for i in range(problem.n_vehicles)])
+    slow_start, slow_end = _stretch_sums(problem, problem.length_m / problem.v_min_mps,
+                                         first, stop)
 
     def rows(t, free, slow_sum):
         # as kinematic_constraints: a row that binds nowhere, or that no point within the
@@ -221,6 +277,10 @@ def kinematic_constraints(
       state that broke j_max did so in their first second).
     * Braking to rest at the path end: likewise for the distance from the entry of segment k
       to the goal.
+    * Rest nodes (:attr:`~traffic_opt.problem.Vehicle.stop_boundaries`) cut the path into
+      stretches from rest to rest: the start and end rows hold on every stretch (from rest
+      after a node, to rest before one), a stretch takes at least the rest-to-rest time of
+      its length, and no ratio or dip row spans a node.
 
     Vehicles without ``a_max_mps2`` use ``a_max_default_mps2``; if that is ``None`` too they
     get no rows. ``parts`` picks the families (``"ratio"``, ``"notch"``, ``"ends"``: the
@@ -243,8 +303,12 @@ def kinematic_constraints(
     veh, ell, vmax = problem.segment_vehicle, problem.length_m, problem.v_max_mps
     local = np.arange(problem.n_segments) - problem.offsets[veh]
     rows = []
+    # A rest node is no speed change to spread over its two segments: the vehicle stops
+    # there, which the start and end rows of the stretches on either side shape.
+    rest = np.zeros(problem.n_segments + 1, dtype=bool)
+    rest[problem.stop_segments] = True  # rest[k]: a rest node between segments k − 1 and k
     # ratio rows on every boundary (k, k+1) of a vehicle with a limit
-    k = np.flatnonzero((veh[1:] == veh[:-1]) & np.isfinite(a_max[veh[:-1]]))
+    k = np.flatnonzero((veh[1:] == veh[:-1]) & np.isfinite(a_max[veh[:-1]]) & ~rest[1:-1])
     rho = speed_ratio(a_max[veh[k]], np.maximum(vmax[k], vmax[k + 1]),
                       np.minimum(ell[k], ell[k + 1]))
     keep = np.isfinite(rho) & ("ratio" in parts)
@@ -259,7 +323,8 @@ def kinematic_constraints(
         # 2 x_k − r₁ (x_{k−1} + x_{k+1}) ≤ 0: a dip deeper than r₁ below the mean of its
         # neighbours is not allowed; monotone ramps (x_{k±1} = x_k ρ^{±1}) are never cut,
         # since (ρ + 1/ρ)/2 ≥ 1 ≤ r₁
-        k = np.flatnonzero((veh[2:] == veh[:-2]) & np.isfinite(a_max[veh[:-2]])) + 1
+        k = np.flatnonzero((veh[2:] == veh[:-2]) & np.isfinite(a_max[veh[:-2]])
+                           & ~rest[1:-2] & ~rest[2:-1]) + 1
         vm = np.maximum(np.maximum(vmax[k - 1], vmax[k]), vmax[k + 1])
         r1 = notch_ratio(a_max[veh[k]], vm, ell[k])
         keep = np.isfinite(r1)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["mean_reachable_speed", "min_travel_time", "reachable_speed"]
+__all__ = ["mean_reachable_speed", "min_travel_time", "reachable_speed", "rest_to_rest_time"]
 
 
 def reachable_speed(v0_mps, a_mps2, distance_m) -> np.ndarray:
@@ -87,3 +87,28 @@ def min_travel_time(
         t_ramp.flat[k] = t
     t_jerk = np.where(d <= s1, t_ramp, t_late)
     return np.where(use, np.maximum(t_acc, t_jerk), t_acc)
+
+
+def rest_to_rest_time(distance_m, a_mps2, j_mps3=None) -> np.ndarray:
+    """Shortest time to cover ``distance_m`` from rest to rest with ``|a| ≤ a``, ``|j| ≤ j``.
+
+    The time-optimal profile is symmetric: the acceleration ramps up at ``j`` for
+    ``t₁ = a / j``, holds ``a`` for ``u ≥ 0``, ramps down to 0 at the midpoint, and the
+    braking half mirrors it. The speed at the midpoint is ``a (t₁ + u)`` and the distance
+    ``D = a (t₁ + u)(2 t₁ + u)``, so ``u = (√(t₁² + 4 D / a) − 3 t₁) / 2`` and
+    ``T = 2 (2 t₁ + u)``. Where that gives ``u < 0`` the acceleration never reaches ``a``
+    (``D < 2 a³ / j²``): four jerk phases of ``T / 4`` and ``D = j T³ / 32``. Without a jerk
+    limit (``None`` or NaN) ``T = 2 √(D / a)``. Arguments broadcast.
+    """
+    d = np.asarray(distance_m, dtype=float)
+    a = np.asarray(a_mps2, dtype=float)
+    if j_mps3 is None:
+        return 2.0 * np.sqrt(d / a)
+    j = np.asarray(j_mps3, dtype=float)
+    use = np.isfinite(j)
+    j = np.where(use, j, 1.0)  # placeholder where unused
+    t1 = a / j
+    u = (np.sqrt(t1 * t1 + 4.0 * d / a) - 3.0 * t1) / 2.0
+    with_a = 2.0 * (2.0 * t1 + u)
+    jerk_only = np.cbrt(32.0 * d / j)
+    return np.where(use, np.where(u >= 0, with_a, jerk_only), 2.0 * np.sqrt(d / a))

@@ -11,8 +11,10 @@ from hypothesis import strategies as st
 from scipy.integrate import quad
 from scipy.interpolate import BSpline
 
+import traffic_opt
+from traffic_opt import verify
 from traffic_opt.errors import ProblemError
-from traffic_opt.geometry import Roadmap, segment_route, shortest_route
+from traffic_opt.geometry import Roadmap, Scenario, segment_route, shortest_route
 from traffic_opt.geometry.curves import CurveLane
 
 W = math.sqrt(2) / 2  # the middle weight of a rational quadratic quarter circle
@@ -160,13 +162,13 @@ def test_lane_speed_limit_and_kinks_in_the_segments():
     sp = segment_route(rm, shortest_route(rm, "a", "c"), segment_length_m=0.5)
     np.testing.assert_allclose(sp.kinks_m, [math.sqrt(5), 2 * math.sqrt(5)])
     b = sp.bounds_m
+    # the kinks are boundaries and rest nodes; √5 m in 0.5 m segments: 4 of √5/4 m each
+    np.testing.assert_allclose(b[sp.stop_boundaries], sp.kinks_m, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(sp.stop_boundaries, [4, 8])
+    np.testing.assert_allclose(np.diff(b)[:8], math.sqrt(5) / 4)
     on_ab = b[1:] <= 2 * math.sqrt(5) + 1e-9
-    at_kink = np.zeros(sp.n_segments, bool)
-    for k in sp.kinks_m:
-        at_kink |= (b[:-1] <= k + 1e-9) & (b[1:] >= k - 1e-9)
-    np.testing.assert_allclose(sp.v_max_mps[at_kink], 0.2)
-    np.testing.assert_allclose(sp.v_max_mps[on_ab & ~at_kink], 0.5)
-    np.testing.assert_allclose(sp.v_max_mps[b[:-1] >= 2 * math.sqrt(5)], 1.0)
+    np.testing.assert_allclose(sp.v_max_mps[on_ab], 0.5)
+    np.testing.assert_allclose(sp.v_max_mps[b[:-1] >= 2 * math.sqrt(5) - 1e-9], 1.0)
 
 
 def test_clothoid_lane_speed_limit_round_trips():
@@ -226,3 +228,29 @@ def test_random_nurbs_against_scipy_quad(pts, w):
     x1, y1, _, _ = lane.evaluate(s + h)
     chord = np.hypot(x1 - x0, y1 - y0)
     np.testing.assert_allclose(chord, h, rtol=1e-6 + np.max(np.abs(k)) ** 2 * h**2)
+
+
+def test_plan_through_a_kink_stops_there_and_passes_verify():
+    """A vehicle on the layout above, a → c through both kinks (the map is one way: a
+    second vehicle's goal would lie on its path). The kinks at √5 and 2√5 are its rest
+    nodes: every smoother has v = 0 there (at the Step-1 entry times of those
+    boundaries), and the plan passes the verifier, plane check included (which checks the
+    rest nodes as well); the spline's plan keeps within a_max and j_max."""
+    rm = Roadmap.from_json(_doc())
+    sc = Scenario(rm, (("v1", "a", "c"),))
+    problem = sc.to_problem()
+    v1 = problem.vehicles[0]
+    assert v1.stop_boundaries.tolist() == sc.paths[0].stop_boundaries.tolist()
+    np.testing.assert_allclose(v1.segment_start_m[v1.stop_boundaries],
+                               [math.sqrt(5), 2 * math.sqrt(5)], atol=1e-9)
+    for smoother in ("spline", "paper", "none"):
+        plan = traffic_opt.plan(problem, smoother=smoother)
+        report = verify(problem, plan)
+        assert report.ok, report.violations
+        assert "distance" in report.checks and "rest_nodes" in report.checks
+        tau = plan.schedule.vehicle_times(0)[v1.stop_boundaries]
+        tr = plan.trajectories[0]
+        for t in tau:  # both sides of the node
+            assert abs(float(tr(t - 1e-9, 1))) < 1e-6 and abs(float(tr(t, 1))) < 1e-7
+        if smoother == "spline":  # (the paper's fixed boundary states are not drivable)
+            assert report.limits_ok, report.limit_violations

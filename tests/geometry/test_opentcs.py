@@ -162,11 +162,14 @@ def test_plan_on_demo_passes_the_plane_check(demo):
     report = verify(problem, plan)
     assert report.ok and "distance" in report.checks
     assert report.figures["min_distance_m"] >= sc.clearance_m - 0.01
-    # kinks and lane limits are in the bounds: no segment faster than its lanes allow
-    for path in sc.paths:
-        for k in path.kinks_m:
-            touching = (path.bounds_m[:-1] <= k + 1e-9) & (path.bounds_m[1:] >= k - 1e-9)
-            assert np.all(path.v_max_mps[touching] <= 0.2 + 1e-12)
+    # every kink inside a path is a rest node of its vehicle, and the plan stops there
+    for i, path in enumerate(sc.paths):
+        inner = path.kinks_m[(path.kinks_m > 1e-6) & (path.kinks_m < path.path_length_m - 1e-6)]
+        np.testing.assert_allclose(path.bounds_m[path.stop_boundaries], inner, atol=1e-9)
+        assert problem.vehicles[i].stop_boundaries.tolist() == path.stop_boundaries.tolist()
+        tr = plan.trajectories[i]
+        for t in plan.schedule.vehicle_times(i)[path.stop_boundaries]:
+            assert abs(float(tr(t, 1))) < 1e-7
     assert math.isclose(max(p.v_max_mps.max() for p in sc.paths), 1.0)  # maxVelocity 1 m/s
 
 

@@ -26,7 +26,8 @@ from traffic_opt.testing.catalogue import crossing, unit_vehicle
 from traffic_opt.trajectory import Trajectory
 
 SCHEDULE_CHECKS = ("speed_bounds", "zones")
-TRAJECTORY_CHECKS = ("coverage", "kept_times", "v_nonnegative", "continuity", "boundary", "limits")
+TRAJECTORY_CHECKS = ("coverage", "kept_times", "v_nonnegative", "rest_nodes", "continuity",
+                     "boundary", "limits")
 
 
 def schedule(problem: Problem, speeds, order=None) -> Schedule:

@@ -1,16 +1,18 @@
 """Routes on a roadmap (shortest lane paths, networkx) and their segmentation.
 
 A :class:`Route` is a sequence of lanes from a start place to a goal place. A
-:class:`SegmentedPath` cuts it into ``n = round(length / segment_length)`` segments of equal
-length and gives each segment its speed bounds: ``v_max = min(v_max_vehicle,
+:class:`SegmentedPath` cuts it into segments of about ``segment_length`` (equal lengths
+between two kinks) and gives each segment its speed bounds: ``v_max = min(v_max_vehicle,
 sqrt(a_lat_max / max|κ|), v_max_lane)`` over the segment (exact on clothoids, since κ is
 linear on every piece; sampled on drawn curves, see :mod:`.curves`), so turning segments
 are slower and a lane's own speed limit holds on every segment that overlaps it.
 
 Kinks. Where the route's heading jumps by more than ``kink_tolerance_rad`` (two lanes
-meeting at an angle, a polyline's vertex) the vehicle has to stop and turn. A problem's
-segment bounds are mean speeds (> 0), so the segments touching a kink get ``v_max =
-kink_speed_mps`` (a crawl through the turn; :attr:`SegmentedPath.kinks_m` lists where).
+meeting at an angle, a polyline's vertex) the vehicle has to stop and turn. Every kink is a
+segment boundary and a *rest node* (:attr:`SegmentedPath.stop_boundaries`, which become the
+problem's :attr:`Vehicle.stop_boundaries <traffic_opt.problem.Vehicle.stop_boundaries>`):
+the vehicle's speed is 0 there, which Step 2 and the verifier hold exactly
+(:attr:`SegmentedPath.kinks_m` lists where).
 It also carries the path as a polyline in arc length for the problem's geometry block.
 """
 
@@ -178,6 +180,8 @@ class SegmentedPath:
         The path as a polyline: arc length (exactly ``bounds_m[-1]`` at the end) and points.
     kinks_m
         Arc lengths of the kinks (heading jumps) along the path.
+    stop_boundaries
+        Index into ``bounds_m`` of every kink strictly inside the path: the rest nodes.
     """
 
     route: Route
@@ -190,6 +194,7 @@ class SegmentedPath:
     x_m: np.ndarray
     y_m: np.ndarray
     kinks_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    stop_boundaries: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
     @property
     def n_segments(self) -> int:
@@ -215,13 +220,13 @@ def segment_route(
     a_lat_max_mps2: float = 0.5,
     geometry_tolerance_m: float = 1e-3,
     kink_tolerance_rad: float = KINK_TOLERANCE_RAD,
-    kink_speed_mps: float = 0.2,
 ) -> SegmentedPath:
     """Cut ``route`` into segments of about ``segment_length_m`` with curvature speed limits.
 
-    Lane speed limits cap the segments overlapping the lane; segments touching a kink
-    (heading jump above ``kink_tolerance_rad``) are capped at ``kink_speed_mps`` (at least
-    ``v_min_mps``).
+    Lane speed limits cap the segments overlapping the lane. Every kink (heading jump above
+    ``kink_tolerance_rad``) inside the path is a segment boundary and a rest node
+    (``stop_boundaries``); the stretch between two kinks is cut into
+    ``max(1, round(length / segment_length_m))`` equal segments.
 
     Raises
     ------
@@ -232,13 +237,21 @@ def segment_route(
     for name, value in (("segment_length_m", segment_length_m), ("v_max_mps", v_max_mps),
                         ("v_min_mps", v_min_mps), ("a_lat_max_mps2", a_lat_max_mps2),
                         ("geometry_tolerance_m", geometry_tolerance_m),
-                        ("kink_tolerance_rad", kink_tolerance_rad),
-                        ("kink_speed_mps", kink_speed_mps)):
+                        ("kink_tolerance_rad", kink_tolerance_rad)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ProblemError(f"must be finite and > 0, got {value!r}", name)
     total = route.length_m
-    n = max(1, round(total / segment_length_m))
-    bounds = np.linspace(0.0, total, n + 1)
+    kinks = route_kinks(roadmap, route, kink_tolerance_rad)
+    # Rest nodes: the kinks inside the path (one where two lie within 1e-6 m).
+    cuts = np.unique(np.concatenate(([0.0], kinks[(kinks > 1e-6) & (kinks < total - 1e-6)],
+                                     [total])))
+    cuts = cuts[np.concatenate(([True], np.diff(cuts) > 1e-6))]
+    cuts[-1] = total
+    per = np.maximum(1, np.round(np.diff(cuts) / segment_length_m)).astype(int)
+    bounds = np.concatenate([np.linspace(a, b, m + 1)[:-1]
+                             for a, b, m in zip(cuts[:-1], cuts[1:], per)] + [[total]])
+    stops = np.cumsum(per)[:-1]
+    n = bounds.size - 1
     lengths = np.diff(bounds)
 
     # Exact max |κ| per segment: κ is linear on each clothoid piece, so on the overlap of a
@@ -262,11 +275,6 @@ def segment_route(
     np.maximum.at(kmax, seg, kap)
     vcap = np.full(n, float(v_max_mps))
     np.minimum.at(vcap, seg, v_lane[piece])
-    kinks = route_kinks(roadmap, route, kink_tolerance_rad)
-    if kinks.size:
-        at = np.concatenate([np.flatnonzero((bounds[:-1] <= k + 1e-9) & (bounds[1:] >= k - 1e-9))
-                             for k in kinks])
-        vcap[at] = np.minimum(vcap[at], max(kink_speed_mps, v_min_mps))
     with np.errstate(divide="ignore"):
         vmax = np.minimum(vcap, np.sqrt(a_lat_max_mps2 / kmax))
     if np.any(vmax < v_min_mps):
@@ -291,7 +299,8 @@ def segment_route(
     s_all[-1] = bounds[-1]
     ok = np.concatenate(([True], np.diff(s_all) > 0))  # drop zero-length steps, if any
     s_all, xy = s_all[ok], xy[ok]
-    arrays = [bounds, lengths, vmin, vmax, kmax, s_all, xy[:, 0].copy(), xy[:, 1].copy(), kinks]
+    arrays = [bounds, lengths, vmin, vmax, kmax, s_all, xy[:, 0].copy(), xy[:, 1].copy(), kinks,
+              stops]
     for arr in arrays:
         arr.setflags(write=False)
     return SegmentedPath(route, *arrays)

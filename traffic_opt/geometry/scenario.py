@@ -220,7 +220,8 @@ class Scenario:
         rel = self.release_times_s or (0.0,) * len(paths)
         vehicles = tuple(
             Vehicle(vid, p.length_m, p.v_min_mps, p.v_max_mps, release_time_s=t,
-                    a_max_mps2=self.a_max_mps2, j_max_mps3=self.j_max_mps3)
+                    a_max_mps2=self.a_max_mps2, j_max_mps3=self.j_max_mps3,
+                    stop_boundaries=p.stop_boundaries)
             for vid, p, t in zip(self.ids, paths, rel)
         )
         geometry = Geometry(

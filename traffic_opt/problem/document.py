@@ -33,8 +33,9 @@ __all__ = ["FORMAT", "ProblemParts", "problem_parts_from_dict", "problem_to_dict
 # The fields of each object of the format (any other key, unless an ``x-`` extension, is an
 # error: a misspelt optional field would silently take its default).
 _TOP = ("format", "clearance_time", "vehicles", "conflicts", "geometry")
-_VEHICLE = ("id", "release_time", "v0", "a0", "a_max", "j_max", "segments")
+_VEHICLE = ("id", "release_time", "v0", "a0", "a_max", "j_max", "segments", "stops")
 _SEGMENT = ("length", "v_min", "v_max")
+_STOP = ("boundary",)
 _CONFLICT = ("vehicles", "segments")
 _GEOMETRY = ("footprint_radius", "vehicles")
 _PATH = ("s", "x", "y")
@@ -79,6 +80,13 @@ def problem_parts_from_dict(doc: Mapping) -> ProblemParts:
         for key, name in (("a_max", "a_max_mps2"), ("j_max", "j_max_mps3")):
             if key in vd and vd[key] is not None:
                 optional[name] = field_of(vd, key, path, "number")
+        stops = []
+        for j, sd in enumerate(field_of(vd, "stops", path, "list", [])):
+            sp = f"{path}.stops[{j}]"
+            if not isinstance(sd, dict):
+                raise ProblemError(f"expected an object, got {type(sd).__name__}", sp)
+            check_keys(sd, _STOP, sp)
+            stops.append(field_of(sd, "boundary", sp, "int"))
         try:
             vehicles.append(
                 Vehicle(
@@ -89,6 +97,7 @@ def problem_parts_from_dict(doc: Mapping) -> ProblemParts:
                     release_time_s=field_of(vd, "release_time", path, "number", 0.0),
                     v0_mps=field_of(vd, "v0", path, "number", 0.0),
                     a0_mps2=field_of(vd, "a0", path, "number", 0.0),
+                    stop_boundaries=stops,
                     **optional,
                 )
             )
@@ -167,6 +176,8 @@ def problem_to_dict(p: Problem) -> dict:
             {"length": float(ln), "v_min": float(lo), "v_max": float(hi)}
             for ln, lo, hi in zip(v.length_m, v.v_min_mps, v.v_max_mps)
         ]
+        if v.stop_boundaries.size:
+            vd["stops"] = [{"boundary": int(b)} for b in v.stop_boundaries]
         vehicles.append(vd)
     doc = {
         "format": FORMAT,

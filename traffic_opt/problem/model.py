@@ -407,6 +407,25 @@ class Problem:
         return out
 
     @cached_property
+    def stop_slots(self) -> np.ndarray:
+        """Indices into flat time arrays of every rest node (:attr:`Vehicle.stop_boundaries
+        <traffic_opt.problem.Vehicle.stop_boundaries>`), vehicle after vehicle: the entry
+        times τ_k at which a vehicle is at rest."""
+        out = np.concatenate([self.time_offsets[i] + v.stop_boundaries
+                              for i, v in enumerate(self.vehicles)]).astype(int)
+        out.setflags(write=False)
+        return out
+
+    @cached_property
+    def stop_segments(self) -> np.ndarray:
+        """Flat index of the segment that starts at every rest node (same order as
+        :attr:`stop_slots`): the boundary between it and the segment before (flat index − 1)."""
+        out = np.concatenate([self.offsets[i] + v.stop_boundaries
+                              for i, v in enumerate(self.vehicles)]).astype(int)
+        out.setflags(write=False)
+        return out
+
+    @cached_property
     def time_offsets(self) -> np.ndarray:
         """Start of each vehicle's block of ``n_i + 1`` times in flat time arrays."""
         out = self.offsets + np.arange(self.n_vehicles + 1)

@@ -50,6 +50,14 @@ class Vehicle:
         and Step 2 brakes from ``v0``).
     a_max_mps2, j_max_mps3
         Optional drivability limits (peak |a| and |j| of the smoothed plan).
+    stop_boundaries
+        Rest nodes: the inner segment boundaries ``k`` (``1 <= k <= n - 1``, strictly
+        increasing ints, shape ``(m,)``) where the vehicle's speed is 0 at ``τ_k``: a
+        stop-and-turn at a kink of its path. Step 2 brakes to rest there and starts again
+        from rest; with ``a_max`` the Step-1 kinematic rows treat every stretch between two
+        rest nodes as a trip from rest to rest; the verifier checks ``v(τ_k) = 0``.
+        (The JSON field ``stops`` holds one object per rest node, so that a stop can later
+        carry more than its boundary.)
     """
 
     id: str
@@ -61,6 +69,7 @@ class Vehicle:
     a0_mps2: float = 0.0
     a_max_mps2: float | None = None
     j_max_mps3: float | None = None
+    stop_boundaries: np.ndarray = ()
 
     def __post_init__(self):
         self._validate(f"vehicles[{self.id!r}]")
@@ -116,6 +125,31 @@ class Vehicle:
             if value is not None and value <= 0:
                 raise ProblemError(f"must be > 0, got {value}", f"{path}.{key}")
             object.__setattr__(self, name, value)
+        self._validate_stops(path)
+
+    def _validate_stops(self, path: str) -> None:
+        raw = self.stop_boundaries
+        values = raw.tolist() if isinstance(raw, np.ndarray) else list(raw)
+        if isinstance(raw, np.ndarray) and raw.ndim > 1:
+            raise ProblemError("must be one-dimensional", f"{path}.stops")
+        for j, b in enumerate(values):
+            if isinstance(b, (bool, np.bool_)) or not isinstance(b, (int, np.integer)):
+                raise ProblemError(f"expected an integer, got {type(b).__name__}",
+                                   f"{path}.stops[{j}].boundary")
+        stops = np.array(values, dtype=int)
+        n = self.length_m.size
+        for j, b in enumerate(stops.tolist()):
+            where = f"{path}.stops[{j}].boundary"
+            if not 1 <= b <= n - 1:
+                raise ProblemError(f"must be an inner segment boundary, 1 <= boundary <= {n - 1}"
+                                   f" (the path starts at v0 and always ends at rest), got {b}",
+                                   where)
+            if j and b <= stops[j - 1]:
+                raise ProblemError(f"must be greater than the previous stop's boundary "
+                                   f"({stops[j - 1]})", where)
+        stops = stops.copy()
+        stops.setflags(write=False)
+        object.__setattr__(self, "stop_boundaries", stops)
 
     @property
     def n_segments(self) -> int:
@@ -136,6 +170,8 @@ class Vehicle:
         # one line (the dataclass default printed the three arrays: kB per vehicle)
         limits = "".join(f", {k} {v:g}" for k, v in (("a_max", self.a_max_mps2),
                                                       ("j_max", self.j_max_mps3)) if v is not None)
+        if self.stop_boundaries.size:
+            limits += f", stops at {self.stop_boundaries.tolist()}"
         return (f"Vehicle({self.id!r}, {self.n_segments} segments, {self.path_length_m:g} m, "
                 f"release {self.release_time_s:g} s, v0 {self.v0_mps:g} m/s{limits})")
 

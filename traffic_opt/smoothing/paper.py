@@ -6,6 +6,9 @@ Reading of §IV-B (the paper's boundary conditions, made precise)
   starts from the vehicle's ``(v0, a0)`` at its release time.
 * It ends at the Step-1 speed of segment ``k + 1`` ("the initial velocity of the next
   segment") with zero acceleration; the last segment ends at rest (``v = a = 0``).
+* At a rest node (:attr:`Vehicle.stop_boundaries <traffic_opt.problem.Vehicle.stop_boundaries>`,
+  a stop-and-turn at a kink) the segment before it ends, and the segment after it starts,
+  at rest (``v = a = 0``).
 * So every boundary state is known before any quintic is built: the segments are
   independent, and FixFix runs vectorised over all segments of all vehicles at once.
 * Where the FixFix speed dips below zero, the segment is rebuilt by
@@ -113,6 +116,9 @@ def paper_boundary_states(schedule):
     v_end = np.empty_like(v)
     v_end[:-1] = v[1:]
     v_end[last] = 0.0
+    rest = p.stop_segments  # the segment after each rest node starts at rest
+    v_start[rest] = 0.0
+    v_end[rest - 1] = 0.0
     return v_start, a_start, v_end, np.zeros_like(v)
 
 

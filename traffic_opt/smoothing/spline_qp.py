@@ -116,6 +116,12 @@ class FleetQP:
         free = np.ones((P + V, 3), dtype=bool)
         free[first] = free[last] = False
         seg_start = np.r_[True, seg[1:] != seg[:-1]]
+        # A rest node (a stop-and-turn) is a knot with v = a = 0 fixed, as at the path end.
+        seg_off = np.concatenate(([0], np.cumsum([v.n_segments for v in vehicles])))
+        rest_seg = np.concatenate([seg_off[i] + vehicles[i].stop_boundaries for i in vidx])
+        rest = start[seg_start & np.isin(seg, rest_seg)]
+        val[rest, 1:] = 0.0
+        free[rest, 1:] = False
         free[start, 0] &= ~seg_start
         idx = np.full((P + V) * 3, -1)
         n = int(free.sum())

@@ -17,7 +17,7 @@ class Violation:
     """One failed check, in words and figures."""
 
     kind: str  # speed_bound, times, overlap, order, coverage, kept_time, negative_speed,
-    #            continuity, boundary, distance, limit_a, limit_j, format
+    #            rest_node, continuity, boundary, distance, limit_a, limit_j, format
     message: str
     vehicle: str | None = None
     segment: int | None = None

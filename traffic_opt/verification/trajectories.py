@@ -1,4 +1,5 @@
-"""Trajectory-level checks, exact: coverage, kept segment times, v ≥ 0, continuity, limits.
+"""Trajectory-level checks, exact: coverage, kept segment times, v ≥ 0, rest nodes,
+continuity, limits.
 
 All vehicles' pieces are checked at once on flat arrays (:class:`_Pieces`); the findings are
 reported vehicle by vehicle in the order of the checks. Extrema come from the real roots of
@@ -114,8 +115,9 @@ def check_trajectories(problem, plan, times, out, checks, figures):
 
     ``plan`` needs ``trajectories`` and ``continuous`` (continuity and boundary states are
     checked only for a continuous plan). Findings per vehicle, in the order: format or
-    coverage (then nothing else), kept_time, negative_speed, continuity and boundary,
-    limit_a, limit_j. Figures: ``min_speed_mps`` and, per vehicle id, ``peak_speed_mps``,
+    coverage (then nothing else), kept_time, negative_speed, rest_node (the speed just before
+    and just after every rest node's τ_k is 0, continuous plan or not), continuity and
+    boundary, limit_a, limit_j. Figures: ``min_speed_mps`` and, per vehicle id, ``peak_speed_mps``,
     ``peak_abs_a_mps2``, ``peak_abs_j_mps3``, ``max_speed_jump_mps`` and
     ``max_accel_jump_mps2`` (the largest jump of v and of a at a knot, from the initial state
     at the start and to rest at the arrival; 0 when there is none).
@@ -124,7 +126,8 @@ def check_trajectories(problem, plan, times, out, checks, figures):
     for jumps, but its jumps are driven: where v jumps the peak ``|a|`` is infinite, where v
     or a jumps the peak ``|j|``, so that a vehicle with ``a_max`` (``j_max``) is over it.
     """
-    checks += ["coverage", "kept_times", "v_nonnegative", "continuity", "boundary", "limits"]
+    checks += ["coverage", "kept_times", "v_nonnegative", "rest_nodes", "continuity",
+               "boundary", "limits"]
     ids = problem.vehicle_ids
     n = min(len(problem.vehicles), len(plan.trajectories), len(times))
     # Per vehicle, O(1): a malformed or non-covering trajectory is reported and not checked
@@ -264,6 +267,7 @@ def _batched_checks(problem, pcs: _Pieces, continuous: bool):
                     value=float(vmin[r]),
                 ),
             )
+    _check_rest_nodes(vids, vehicles, pcs, ds[1], lambda j, v: add(j, 1, v))
     if continuous:
         _check_continuity(vids, vehicles, pcs, at_h[:3], lambda j, v: add(j, 2, v))
     amin, amax = extrema(ds[2], h, ds[3], at_h[2])
@@ -285,6 +289,37 @@ def _batched_checks(problem, pcs: _Pieces, continuous: bool):
             add(j, check, violation)
     by_vehicle = {pcs.vehicles[j]: [x for group in g for x in group] for j, g in found.items()}
     return extremes, jumps, by_vehicle
+
+
+REST_TOL_MPS = 1e-7  # |v| at a rest node (as at the arrival)
+
+
+def _check_rest_nodes(vids, vehicles, pcs: _Pieces, vel, add) -> None:
+    """``v = 0`` on both sides of every rest node's entry time τ_k (``vel``: the pieces'
+    speed polynomials); ``add(j, violation)`` gets the findings of vehicle ``j``."""
+    counts = np.array([v.stop_boundaries.size for v in vehicles])
+    if not counts.any():
+        return
+    owner = np.repeat(np.arange(len(vehicles)), counts)
+    boundary = np.concatenate([v.stop_boundaries for v in vehicles])
+    t = pcs.times[pcs.time_off[owner] + boundary]
+    n_pieces = np.diff(pcs.piece_off)[owner]
+    right = np.clip(_search_right(pcs.knots, pcs.knot_off, pcs.knot_owner, t, owner) - 1,
+                    0, n_pieces - 1)
+    at_knot = np.abs(t - pcs.knots[pcs.knot_off[owner] + right]) <= TIME_TOL_S
+    left = np.where(at_knot, np.maximum(right - 1, 0), right)
+    speeds = []
+    for local in (left, right):
+        k = local + pcs.piece_off[owner]
+        speeds.append(poly_eval(np.take(vel, k, axis=1), t - pcs.knots[pcs.left[k]]))
+    v = np.where(np.abs(speeds[0]) >= np.abs(speeds[1]), speeds[0], speeds[1])
+    for r in np.flatnonzero(np.abs(v) > REST_TOL_MPS).tolist():
+        j, kk = int(owner[r]), int(boundary[r])
+        add(j, Violation(
+            "rest_node",
+            f"vehicle {vids[j]!r}: not at rest at its stop at boundary {kk} (τ_{kk} = "
+            f"{t[r]:.6f} s): v = {v[r]:.3g} m/s", vehicle=vids[j], segment=kk,
+            value=float(v[r])))
 
 
 @dataclass(frozen=True)
