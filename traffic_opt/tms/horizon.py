@@ -2,7 +2,7 @@
 
 The rebuild (:meth:`HorizonBuilder.build`): the current segment becomes a partial first
 segment, zones a vehicle has passed are dropped, a vehicle inside a zone gets the range
-``[0, last]`` (it goes first), speed bounds get the acceleration caps from the current speed.
+``[0, last]`` (it goes first), the rest nodes ahead are carried over (:func:`carried_stops`), speed bounds get the acceleration caps from the current speed.
 With ``continuation`` the active plan's remaining segment entry times become the problem's
 :class:`formulations.Reference`, for every vehicle that is on its plan (see :class:`TMS
 <traffic_opt.tms.TMS>`, ``continuation``).
@@ -24,7 +24,7 @@ from ..problem import Geometry, PathGeometry, Problem, Vehicle
 from .itinerary import Itinerary, readonly
 from .state import ActivePlan, VehicleState
 
-__all__ = ["MERGE_S", "Horizon", "HorizonBuilder", "zone_key"]
+__all__ = ["MERGE_S", "Horizon", "HorizonBuilder", "carried_stops", "zone_key"]
 
 # With ``continuation``: a partial first segment the vehicle leaves within this time (at its
 # current speed) is merged into the next one (see ``HorizonBuilder.build``).
@@ -55,6 +55,15 @@ class Horizon:
     keys: tuple
     s_now_m: np.ndarray
     reference: Reference | None = None
+
+
+def carried_stops(itinerary: Itinerary, k0: int, n: int) -> np.ndarray:
+    """The rest nodes of a problem whose segment 0 is (what is left of) the itinerary's
+    segment ``k0`` and which has ``n`` segments: the global boundary ``g`` (the entry of
+    segment ``g``) is the local boundary ``g − k0``. A rest node the vehicle has passed, or
+    is standing at (``g ≤ k0``: the vehicle starts from its measured state), is dropped."""
+    local = itinerary.stop_boundaries - int(k0)
+    return local[(local >= 1) & (local <= n - 1)]
 
 
 def zone_key(vehicle_a: str, vehicle_b: str, itinerary_a: Itinerary, itinerary_b: Itinerary,
@@ -143,7 +152,8 @@ class HorizonBuilder:
                 a0 = 0.0
             vehicles.append(Vehicle(st.id, lengths, vmin, vmax, release_time_s=t_s, v0_mps=v0,
                                     a0_mps2=a0, a_max_mps2=self.a_max_mps2,
-                                    j_max_mps3=self.j_max_mps3))
+                                    j_max_mps3=self.j_max_mps3,
+                                    stop_boundaries=carried_stops(it, k0, lengths.size)))
             ps, px, py = it.polyline
             j = int(np.searchsorted(ps, s, side="right"))
             p_now = it.point(s)

@@ -138,12 +138,23 @@ class Itinerary:
         vmin = np.minimum(vmin, vmax)
         return readonly(b), readonly(vmin), readonly(vmax), readonly(dwell)
 
+    @cached_property
+    def stop_boundaries(self) -> np.ndarray:
+        """Global index of every rest node (the legs' kinks, :attr:`SegmentedPath.stop_boundaries
+        <traffic_opt.geometry.SegmentedPath.stop_boundaries>`) among the segment
+        boundaries, increasing."""
+        parts = [leg.stop_boundaries + self.leg_first_segment[j]
+                 for j, leg in enumerate(self.legs)]
+        return readonly(np.concatenate(parts).astype(int))
+
     def _static_caps(self, b: np.ndarray, dwell: np.ndarray) -> np.ndarray:
         # The exact mean speed over [d0, d1] of a vehicle accelerating at a from rest at
         # d = 0 is (√(2 a d0) + √(2 a d1)) / 2: Step-1 speeds above it cannot be driven.
         a = self.a_plan_mps2
-        stops = np.concatenate((self.dwell_start_m, [self.length_m]))  # to rest before these
-        goes = self.leg_start_m[1:-1]  # from rest after these
+        rest = b[self.stop_boundaries]  # the kinks: to rest before, from rest after
+        # to rest before these, from rest after those
+        stops = np.sort(np.concatenate((self.dwell_start_m, rest, [self.length_m])))
+        goes = np.sort(np.concatenate((self.leg_start_m[1:-1], rest)))
         s0, s1 = b[:-1], b[1:]
         k = np.searchsorted(stops, s1 - _EPS_M, side="left")
         ahead = stops[np.minimum(k, stops.size - 1)]
