@@ -14,8 +14,13 @@ from traffic_opt.problem import Problem, Vehicle
 def _doc(stops):
     return {
         "format": "traffic_opt.problem/1",
-        "vehicles": [{"id": "agv1", "stops": stops, "segments": [
-            {"length": 2.0, "v_min": 0.1, "v_max": 1.0} for _ in range(3)]}],
+        "vehicles": [
+            {
+                "id": "agv1",
+                "stops": stops,
+                "segments": [{"length": 2.0, "v_min": 0.1, "v_max": 1.0} for _ in range(3)],
+            }
+        ],
     }
 
 
@@ -40,18 +45,24 @@ def test_stop_slots_index_the_flat_time_arrays():
     assert p.stop_segments.tolist() == [2, 4]
 
 
-@pytest.mark.parametrize(("stops", "path", "reason"), [
-    ({"boundary": 1}, "vehicles[0].stops", "expected a list, got dict"),
-    ([1], "vehicles[0].stops[0]", "expected an object, got int"),
-    ([{}], "vehicles[0].stops[0].boundary", "missing field"),
-    ([{"boundary": 1.0}], "vehicles[0].stops[0].boundary", "expected an integer, got float"),
-    ([{"boundary": True}], "vehicles[0].stops[0].boundary", "expected an integer, got bool"),
-    ([{"boundary": 0}], "vehicles[0].stops[0].boundary", "1 <= boundary <= 2"),
-    ([{"boundary": 3}], "vehicles[0].stops[0].boundary", "1 <= boundary <= 2"),
-    ([{"boundary": 2}, {"boundary": 2}], "vehicles[0].stops[1].boundary",
-     "greater than the previous stop's boundary \\(2\\)"),
-    ([{"boundry": 1}], "vehicles[0].stops[0].boundry", "did you mean boundary"),
-])
+@pytest.mark.parametrize(
+    ("stops", "path", "reason"),
+    [
+        ({"boundary": 1}, "vehicles[0].stops", "expected a list, got dict"),
+        ([1], "vehicles[0].stops[0]", "expected an object, got int"),
+        ([{}], "vehicles[0].stops[0].boundary", "missing field"),
+        ([{"boundary": 1.0}], "vehicles[0].stops[0].boundary", "expected an integer, got float"),
+        ([{"boundary": True}], "vehicles[0].stops[0].boundary", "expected an integer, got bool"),
+        ([{"boundary": 0}], "vehicles[0].stops[0].boundary", "1 <= boundary <= 2"),
+        ([{"boundary": 3}], "vehicles[0].stops[0].boundary", "1 <= boundary <= 2"),
+        (
+            [{"boundary": 2}, {"boundary": 2}],
+            "vehicles[0].stops[1].boundary",
+            "greater than the previous stop's boundary \\(2\\)",
+        ),
+        ([{"boundry": 1}], "vehicles[0].stops[0].boundry", "did you mean boundary"),
+    ],
+)
 def test_bad_stops_name_the_field(stops, path, reason):
     with pytest.raises(ProblemError, match=reason) as exc:
         Problem.from_json(_doc(stops))

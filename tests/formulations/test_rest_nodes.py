@@ -33,14 +33,15 @@ def _rest_to_rest_by_hand(distance, a, j):
     for _ in range(200):
         u = (lo + hi) / 2
         lo, hi = (u, hi) if _profile_distance(a, j, u)[0] < distance else (lo, u)
-    s, v, acc = _profile_distance(a, j, lo)
+    _, v, acc = _profile_distance(a, j, lo)
     assert abs(v) < 1e-9 and abs(acc) < 1e-9  # it does end at rest
     return 4 * a / j + 2 * lo
 
 
 def _problem(**limits):
-    return Problem((Vehicle("agv", [L_M, L_M], [0.05, 0.05], [V_MAX, V_MAX],
-                            stop_boundaries=[1], **limits),))
+    return Problem(
+        (Vehicle("agv", [L_M, L_M], [0.05, 0.05], [V_MAX, V_MAX], stop_boundaries=[1], **limits),)
+    )
 
 
 def test_minimum_time_through_a_rest_node_is_twice_the_rest_to_rest_time():

@@ -31,12 +31,12 @@ def test_rest_nodes_shift_with_the_partial_first_segment_and_passed_ones_drop():
         st = VehicleState("v1", it, s, 0.4)
         hz = builder.build(0.0, [st], zone_table([it], rm, TMS(rm).proximity))
         v = hz.problem.vehicles[0]
-        np.testing.assert_allclose(v.segment_start_m[v.stop_boundaries],
-                                   np.array(ahead) - s, atol=1e-9)
+        np.testing.assert_allclose(
+            v.segment_start_m[v.stop_boundaries], np.array(ahead) - s, atol=1e-9
+        )
     # standing on a rest node: it is passed (the vehicle starts from its measured state)
     k = int(it.stop_boundaries[0])
-    assert carried_stops(it, k, it.n_segments - k).tolist() == [
-        int(it.stop_boundaries[1]) - k]
+    assert carried_stops(it, k, it.n_segments - k).tolist() == [int(it.stop_boundaries[1]) - k]
 
 
 def test_a_tms_tick_plans_a_stop_at_every_kink_ahead():

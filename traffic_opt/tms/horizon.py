@@ -2,7 +2,8 @@
 
 The rebuild (:meth:`HorizonBuilder.build`): the current segment becomes a partial first
 segment, zones a vehicle has passed are dropped, a vehicle inside a zone gets the range
-``[0, last]`` (it goes first), the rest nodes ahead are carried over (:func:`carried_stops`), speed bounds get the acceleration caps from the current speed.
+``[0, last]`` (it goes first), the rest nodes ahead are carried over (:func:`carried_stops`),
+speed bounds get the acceleration caps from the current speed.
 With ``continuation`` the active plan's remaining segment entry times become the problem's
 :class:`formulations.Reference`, for every vehicle that is on its plan (see :class:`TMS
 <traffic_opt.tms.TMS>`, ``continuation``).
