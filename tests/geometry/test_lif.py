@@ -29,11 +29,11 @@ def schema():
     return json.loads(path.read_text())
 
 
-def _types(doc):
+def _types(doc, layout=0):
     return sorted(
         {
             p["vehicleTypeId"]
-            for e in doc["layouts"][0]["edges"]
+            for e in doc["layouts"][layout]["edges"]
             for p in e["vehicleTypeEdgeProperties"]
         }
     )
@@ -47,20 +47,27 @@ def test_the_19_examples_import_or_are_refused_naming_the_element(schema):
         doc = json.loads(f.read_text())
         errors = list(Draft7Validator(schema).iter_errors(doc))
         assert errors, f"{f.name} passes the schema"  # all 19 fail their own schema
-        for vt in _types(doc):
-            try:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", LayoutWarning)
-                    rm = Roadmap.from_lif(f, vehicle_type=vt)
-            except ProblemError as exc:
-                assert exc.path and exc.path.startswith("layouts[0].") and exc.file == str(f)
-                refused[f.name] = exc.path
-                continue
-            rep = rm.import_report
-            # schema errors are warnings, one each
-            assert sum(w.startswith("schema: ") for w in rep.warnings) == len(errors)
-            assert len(rm.lanes) >= 1
-        if len(_types(doc)) > 1:
+        ids = [lay["layoutId"] for lay in doc["layouts"]]
+        for li, lid in enumerate(ids):
+            for vt in _types(doc, li):
+                try:
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore", LayoutWarning)
+                        rm = Roadmap.from_lif(f, vehicle_type=vt, layout=lid)
+                except ProblemError as exc:
+                    assert exc.path and exc.path.startswith(f"layouts[{li}].")
+                    assert exc.file == str(f)
+                    refused[f.name] = exc.path
+                    continue
+                rep = rm.import_report
+                # schema errors are warnings, one each
+                assert sum(w.startswith("schema: ") for w in rep.warnings) == len(errors)
+                assert len(rm.lanes) >= 1
+        if len(ids) > 1:  # examples 5 and 14: two floors, no silent choice
+            with pytest.raises(ProblemError, match="2 layouts") as err:
+                Roadmap.from_lif(f, warn=False)
+            assert err.value.path == "layout" and all(lid in err.value.reason for lid in ids)
+        elif len(_types(doc)) > 1:
             with pytest.raises(ProblemError, match="vehicle types") as err:
                 Roadmap.from_lif(f, warn=False)
             assert err.value.path == "vehicle_type"

@@ -52,7 +52,7 @@ def add_parser(sub) -> None:
     sc.add_argument(
         "--vehicle-type", help="LIF: the vehicle type whose edges to import (default: the only one)"
     )
-    sc.add_argument("--layout", help="LIF: the layoutId to import (default: the first)")
+    sc.add_argument("--layout", help="LIF: the layoutId to import (default: the only one)")
     sc.add_argument("--lif", type=output_file, help="also write the roadmap as LIF here")
     sc.set_defaults(run=run)
 

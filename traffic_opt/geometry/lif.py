@@ -8,7 +8,8 @@ Import (:func:`lif_parts`, behind :meth:`Roadmap.from_lif
   their own schema: missing ``stations``, ``stationHeight`` as a string), and what is
   meaningful is imported. What cannot be imported is refused with a
   :class:`~traffic_opt.errors.ProblemError` naming the element's JSON path.
-- One layout (``layout=`` its ``layoutId``; by default the first) and one vehicle type
+- One layout (``layout=`` its ``layoutId``; by default the only one, and with several a
+  :class:`~traffic_opt.errors.ProblemError` listing their ids) and one vehicle type
   (``vehicle_type=``; by default the only one the layout's edges name) are imported: the
   nodes that have properties for that type, and the edges that do (each a lane). Other
   layouts, and edges leading to them (level transitions), are dropped and reported.
@@ -151,6 +152,9 @@ def _parts(doc, name, vehicle_type, layout_id, tol, kink_tol) -> dict:
         raise ProblemError("a LIF document needs at least one layout", "layouts")
     ids = [_get(lay, "layoutId", f"layouts[{i}]", str, f"#{i}") for i, lay in enumerate(layouts)]
     if layout_id is None:
+        if len(ids) > 1:  # no silent choice: which floor a site means is the user's call
+            raise ProblemError(f"the document holds {len(ids)} layouts {ids}: choose one",
+                               "layout")
         li = 0
     elif layout_id in ids:
         li = ids.index(layout_id)

@@ -330,6 +330,9 @@ class Roadmap:
                  kink_tolerance_rad: float = KINK_TOLERANCE_RAD, warn: bool = True) -> Roadmap:
         """Import one layout of a VDA LIF document for one vehicle type (see :mod:`.lif`).
 
+        ``layout`` is the ``layoutId`` to import; by default the document's only layout (a
+        document with several is refused with a message listing their ids).
+
         Schema errors are warnings (in :attr:`import_report`, and issued as
         :class:`~.imports.LayoutWarning` with ``warn``); what cannot be imported (e.g. a
         trajectory missing its nodes by more than ``join_tolerance_m``) is a
