@@ -217,3 +217,31 @@ def test_demo_round_trip_is_exact(schema):
     for d in (again, first):
         d["metaInformation"].pop("exportTimestamp")
     assert again == first
+
+
+def test_a_layout_is_chosen_by_id_and_never_silently():
+    """Two copies of the arc layout, the second one shifted by 10 m in x and named "U":
+    ``layout="U"`` imports the shifted nodes (U1 at x = 12); without a layout id the
+    document is refused, naming both ids; an unknown id is refused naming the ids too."""
+    doc = _arc_doc()
+    upper = json.loads(json.dumps(doc["layouts"][0]))
+    upper["layoutId"] = "U"
+    for n in upper["nodes"]:  # (node ids are unique across a document's layouts)
+        n["nodeId"] = n["nodeId"].replace("N", "U")
+        n["nodePosition"]["x"] += 10.0
+    edge = upper["edges"][0]
+    edge["startNodeId"], edge["endNodeId"] = "U1", "U2"
+    upper["stations"][0]["interactionNodeIds"] = ["U2"]
+    for cp in upper["edges"][0]["vehicleTypeEdgeProperties"][0]["trajectory"]["controlPoints"]:
+        cp["x"] += 10.0
+    doc["layouts"].append(upper)
+    rm = Roadmap.from_lif(doc, layout="U", warn=False)
+    assert [(n.id, n.x_m, n.y_m) for n in rm.nodes] == [("U1", 12.0, 0.0), ("U2", 10.0, 2.0)]
+    assert rm.lanes[0].length_m == pytest.approx(math.pi, abs=1e-9)
+    assert rm.import_report.dropped["other layouts"] == ("layouts[0] ('L')",)
+    assert Roadmap.from_lif(doc, layout="L", warn=False).nodes[0].x_m == 2.0
+    with pytest.raises(ProblemError, match=r"2 layouts \['L', 'U'\]: choose one") as err:
+        Roadmap.from_lif(doc, warn=False)
+    assert err.value.path == "layout"
+    with pytest.raises(ProblemError, match=r"no layout 'X' \(layouts: \['L', 'U'\]\)"):
+        Roadmap.from_lif(doc, layout="X", warn=False)

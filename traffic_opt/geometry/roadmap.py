@@ -224,7 +224,8 @@ class Roadmap:
     def lane_ends(self) -> np.ndarray:
         """Node indices ``(start, end)`` of every lane, shape ``(L, 2)``."""
         idx = self.node_index
-        out = np.array([(idx[ln.start], idx[ln.end]) for ln in self.lanes], dtype=int)
+        out = np.array([(idx[ln.start], idx[ln.end]) for ln in self.lanes],
+                       dtype=int).reshape(-1, 2)  # (0, 2) without lanes
         out.setflags(write=False)
         return out
 
