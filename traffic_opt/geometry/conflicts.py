@@ -17,8 +17,10 @@ vectorised. The test never misses a conflict; it may flag a segment pair whose p
 up to about ``2 h`` farther apart than the clearance (``h = resolution_m``, 0.1 m).
 
 Blocks. Two lanes of one roadmap block (openTCS's "one vehicle at a time" sets) get a box
-covering both lanes whole, however far apart they are, so the segments of two vehicles on
-them form a zone like any other.
+covering both lanes whole, however far apart they are (flagged in ``box_block``). With
+``follow_zones="pair"`` (the TMS) the segments of two vehicles on them form a zone like any
+other; with ``"place"`` (the scenarios) those boxes are left out and every block is one zone
+of all the vehicles that use it (:mod:`.blocks`).
 
 Endpoints. A vehicle whose start lies on another's path is already in their zone: the zone
 starts at its segment 0 and it goes first. If both vehicles of a zone start in it, or a
@@ -42,6 +44,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import InfeasibleError, ProblemError
 from ..problem import Conflict
+from .blocks import block_conflicts
 from .places import lane_tiles, pair_tiles, place_conflicts, shared_stretches
 from .roadmap import Roadmap
 from .routing import SegmentedPath, concatenated_ranges
@@ -76,6 +79,7 @@ class LaneProximity:
     node_s0: np.ndarray
     node_s1: np.ndarray
     band_m: np.ndarray
+    box_block: np.ndarray | None = None  # per box: it comes from a block, not from geometry
 
 
     @property
@@ -152,13 +156,16 @@ def _build_proximity(roadmap: Roadmap, clearance: float, h: float) -> LaneProxim
     np.maximum.at(band, ga[self_pair], np.maximum(s[jhi[self_pair]] - s[gi[self_pair]],
                                                   s[gi[self_pair]] - s[jlo[self_pair]]))
     band += 2 * half  # sampling: each of the two points is within h/2 of its sample
+    from_block = np.zeros(box_a.size, dtype=bool)
     if roadmap.blocks:  # a block's lanes conflict whole, however far apart they are
         pa, pb = _block_pairs(roadmap)
         box_a, box_b = np.concatenate([box_a, pa]), np.concatenate([box_b, pb])
         a0, b0 = np.concatenate([a0, np.zeros(pa.size)]), np.concatenate([b0, np.zeros(pa.size)])
         a1, b1 = np.concatenate([a1, length[pa]]), np.concatenate([b1, length[pb]])
+        from_block = np.concatenate([from_block, np.ones(pa.size, dtype=bool)])
         order = np.lexsort((a0, box_b, box_a))
-        box_a, box_b, a0, a1, b0, b1 = (x[order] for x in (box_a, box_b, a0, a1, b0, b1))
+        box_a, box_b, a0, a1, b0, b1, from_block = (
+            x[order] for x in (box_a, box_b, a0, a1, b0, b1, from_block))
     box_ptr = np.searchsorted(box_a, np.arange(n_lanes + 1))
 
     # Nodes: samples within clearance + h/2 of each node's position.
@@ -179,7 +186,7 @@ def _build_proximity(roadmap: Roadmap, clearance: float, h: float) -> LaneProxim
     node_s1 = np.minimum(s[samp[end]] + half[node_lane], length[node_lane])
     node_ptr = np.searchsorted(node[start], np.arange(len(roadmap.nodes) + 1))
     arrays = (box_ptr, box_a, box_b, a0, a1, b0, b1, node_ptr, node_lane, node_s0, node_s1,
-              band)
+              band, from_block)
     for arr in arrays:
         arr.setflags(write=False)
     return LaneProximity(clearance, h, *arrays)
@@ -261,10 +268,17 @@ def find_conflicts(
     occ = LaneOccurrences.of(paths, len(roadmap.lanes))
     _check_goals(paths, ids, proximity, roadmap, occ)
 
+    if follow_zones not in ("place", "pair"):
+        raise ProblemError(f"expected 'place' or 'pair', got {follow_zones!r}", "follow_zones")
+
     # Join: occurrence × its lane's boxes × the other vehicles' occurrences of the box's lane.
     oi, box, oj, same = join_occurrences(occ, proximity, nv)
-    if oi.size == 0:
-        return ()
+    # Blocks, per place: one k-vehicle zone each (.blocks), not their lane pairs' boxes.
+    per_block = (follow_zones == "place" and bool(roadmap.blocks)
+                 and proximity.box_block is not None)
+    if per_block:
+        geometric = ~proximity.box_block[box]
+        oi, box, oj, same = oi[geometric], box[geometric], oj[geometric], same[geometric]
     va, vb = occ.vehicle[oi], occ.vehicle[oj]
 
     # Boxes → inclusive segment ranges on both vehicles (one global sorted array of bounds).
@@ -290,8 +304,10 @@ def find_conflicts(
     sb1 = off_b + proximity.b1[box]
     zones = []
     place = None
-    if follow_zones not in ("place", "pair"):
-        raise ProblemError(f"expected 'place' or 'pair', got {follow_zones!r}", "follow_zones")
+    blocks = block_conflicts(roadmap, ids, occ.vehicle, occ.lane, occ.offset_m, seg_range) \
+        if per_block else ()
+    if oi.size == 0:
+        return blocks
     if follow_tile_m is not None:
         # Same-direction sharing: both drive the same lanes, B's arc length = A's + δ. Its
         # near points form a band |s_b − s_a − δ| < w, cut into tiles (zones) of
@@ -320,7 +336,7 @@ def find_conflicts(
         za, zb = link // (run_b.max() + 1), link % (run_b.max() + 1)
         zones.append(np.stack([ext_a[0][za], ext_a[1][za], ext_a[2][za],
                                ext_b[1][zb], ext_b[2][zb]], axis=1))
-    shared = () if place is None else place_conflicts(*place, ids)
+    shared = (() if place is None else place_conflicts(*place, ids)) + blocks
     if not zones:
         return shared
     # Distinct zones sorted by pair, a-range, b-range.
