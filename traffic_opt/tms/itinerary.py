@@ -38,8 +38,9 @@ class Itinerary:
     dwell_length_m
         Length of the creep segment that models a dwell.
     a_plan_mps2
-        Acceleration used for the static speed caps (to rest before a dwell and at the end,
-        from rest after a dwell); keep it below the vehicles' ``a_max`` (quintics overshoot).
+        Acceleration used for the static speed caps (to rest before a dwell, a rest node
+        and the end, from rest after a dwell and a rest node); keep it below the vehicles'
+        ``a_max`` (quintics overshoot).
     start_m
         Arc length of the itinerary's start position along its first leg (a vehicle
         re-tasked mid-lane starts part-way along the lane it is on).
