@@ -203,6 +203,11 @@ def test_clothoid_lane_speed_limit_round_trips():
     pts=[(1.0, 0.0), (0.0, 0.0), (1.0, 0.0), (1.0, 0.0), (0.0, 0.0)],
     w=[1.8984375, 1.0, 0.5, 1.875, 1.0, 1.0],
 )
+# found by hypothesis: a cusp between a sample and the end of its chord
+@example(
+    pts=[(-19.3125, 0.0), (0.5, 0.0), (0.0, 11.3125), (0.5, 1.8984375), (0.0, 11.3125)],
+    w=[2.375, 0.30078125, 0.30078125, 0.30078125, 1.671875, 1.0],
+)
 def test_random_nurbs_against_scipy_quad(pts, w):
     """Any cubic NURBS (random points and weights): the arc length agrees with
     ``scipy.integrate.quad`` of the speed of an independently built rational curve, and
@@ -224,10 +229,13 @@ def test_random_nurbs_against_scipy_quad(pts, w):
     assert lane.length_m == pytest.approx(ref, rel=1e-8, abs=1e-8)
     s = np.linspace(0, lane.length_m, 6)[1:-1]
     h = 1e-4 * lane.length_m
-    x0, y0, _, k = lane.evaluate(s)
-    x1, y1, _, _ = lane.evaluate(s + h)
+    x0, y0, th0, k = lane.evaluate(s)
+    x1, y1, th1, _ = lane.evaluate(s + h)
     chord = np.hypot(x1 - x0, y1 - y0)
-    np.testing.assert_allclose(chord, h, rtol=1e-6 + np.max(np.abs(k)) ** 2 * h**2)
+    # (a chord across a cusp, where the curve turns back, is shorter than its arc at any
+    # order: the heading flips there, and such chords are left out)
+    smooth = np.abs(np.angle(np.exp(1j * (th1 - th0)))) < math.pi / 2
+    np.testing.assert_allclose(chord[smooth], h, rtol=1e-6 + np.max(np.abs(k)) ** 2 * h**2)
 
 
 def test_plan_through_a_kink_stops_there_and_passes_verify():
