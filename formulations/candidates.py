@@ -54,8 +54,9 @@ def order_lp_point(
     prog = order_lp(problem, order_first, kinematic=kinematic)
     res = backends.solve(prog, backend, time_limit_s=time_limit_s)
     x = None
+    n = problem.n_segments  # checkpoint times may follow x (formulations.checkpoints)
     if res.status == Status.OPTIMAL and res.x is not None:
-        x = np.clip(res.x, prog.lo, prog.hi)
+        x = np.clip(res.x[:n], prog.lo[:n], prog.hi[:n])
     return x, res.status, f"{res.status.value}: {res.message}"
 
 

@@ -38,14 +38,19 @@ from traffic_opt.verification import verify
 from . import backends
 from .backends import LinearProgram
 from .base import Formulation
+from .checkpoints import checkpoint_rows, use_checkpoints
 from .kinematic_rows import kinematic_constraints
 from .order_search import Relaxation, search
 from .timing import bounds, objective_vector, order_constraints
 
-__all__ = ["DEFAULT_BUDGET_S", "LP", "ORDERINGS", "lp_time_estimate_s", "order_lp"]
+__all__ = ["DEFAULT_BUDGET_S", "DIAGNOSE_MAX_CONFLICTS", "LP", "ORDERINGS", "lp_time_estimate_s",
+           "order_lp"]
 
 ORDERINGS = ("improve", "heuristic")  # the values of ``LP(ordering=...)``
 DEFAULT_BUDGET_S = 0.2  # ``LP(budget_s=...)``: the order improvement's wall-clock budget
+# The infeasibility diagnosis (one LP per pairwise conflict, on dense rows) runs up to this
+# many conflicts: at 200 jam AGVs (2 million pairs) its rows alone exceeded the memory.
+DIAGNOSE_MAX_CONFLICTS = 20_000
 
 
 def lp_time_estimate_s(problem: Problem, kinematic_rows: bool) -> float:
@@ -66,6 +71,7 @@ def order_lp(
     fixed: np.ndarray | None = None,
     reference_weight: float = 0.0,
     all_pairs: bool = False,
+    checkpoints: bool | None = None,
 ) -> LinearProgram:
     """The stage-1 LP for a fixed order (shared with the polish step of ``qp``/``nlp``).
 
@@ -74,6 +80,13 @@ def order_lp(
     at most k − 1 rows, the other pairs follow by transitivity), and all pairs of any other
     zone; ``all_pairs=True`` writes one row per pairwise conflict (the same feasible set and
     optimum, for the exactness tests).
+
+    ``checkpoints`` writes the order rows through checkpoint times
+    (:mod:`formulations.checkpoints`: free variables appended after ``x``, the entry times
+    every few segments, with their equality rows and a starting basis): the same optimum
+    with a fraction of the nonzeros. ``None`` (default) applies
+    :func:`formulations.checkpoints.use_checkpoints` (more than 250,000 nonzeros in the
+    dense rows); ``False`` the dense rows, whose every variable is a segment's ``x``.
 
     With ``kinematic`` the rows of :func:`formulations.kinematic_rows.kinematic_constraints` are
     added (vehicles without their own ``a_max`` use ``a_max_mps2``).
@@ -93,40 +106,58 @@ def order_lp(
       being executed, so that the schedule does not jump from tick to tick.
     """
     pairs = None if all_pairs else zone_sequences(problem, order_first).links
-    a, b = order_constraints(problem, order_first, pairs=pairs)
-    n_order = b.size
-    if kinematic:
-        ak, bk = kinematic_constraints(problem, a_max_mps2)
-        a, b = sp.vstack([a, ak]).tocsr(), np.concatenate((b, bk))
+    n = problem.n_segments
+    if checkpoints is None:
+        checkpoints = use_checkpoints(problem, order_first, pairs)
+    cp = checkpoint_rows(problem, order_first, pairs) if checkpoints else None
+    a, b = (cp.a, cp.b) if cp else order_constraints(problem, order_first, pairs=pairs)
+    width = a.shape[1]  # x, then the checkpoint times
     lo, hi = bounds(problem)
     c = objective_vector(problem)
-    if reference is None:
-        return LinearProgram(c=c, a=a, row_lo=np.full(b.size, -np.inf), row_hi=b, lo=lo, hi=hi)
-    n = problem.n_segments
-    xr = np.asarray(reference, dtype=float)
-    if xr.shape != (n,):
+    if kinematic:
+        ak, bk = kinematic_constraints(problem, a_max_mps2)
+    else:
+        ak, bk = sp.csr_matrix((0, n)), np.zeros(0)
+    xr = None if reference is None else np.asarray(reference, dtype=float)
+    if xr is not None and xr.shape != (n,):
         raise ValueError(f"reference must have shape ({n},), got {xr.shape}")
-    has = np.isfinite(xr)
-    xh = np.where(has, xr, 0.0)
-    if kinematic and b.size > n_order:
-        ak = a[n_order:]
+    has = None if xr is None else np.isfinite(xr)
+    xh = None if xr is None else np.where(has, xr, 0.0)
+    if xr is not None and bk.size:
         on_ref = np.asarray(ak[:, ~has].getnnz(axis=1) == 0).ravel()
         value = ak @ xh
-        relax = on_ref & (value > b[n_order:])
-        b = b.copy()
-        b[n_order:][relax] = value[relax]
-    if fixed is not None:
+        relax = on_ref & (value > bk)
+        bk = np.where(relax, value, bk)
+    if xr is not None and fixed is not None:
         fix = np.asarray(fixed, dtype=bool) & has
         x_fix = np.clip(xh, lo, hi)
         lo, hi = np.where(fix, x_fix, lo), np.where(fix, x_fix, hi)
-    if reference_weight > 0 and has.any():
+    if width > n:
+        ak = sp.hstack([ak, sp.csr_matrix((ak.shape[0], width - n))])
+    a, b = sp.vstack([a, ak]).tocsr(), np.concatenate((b, bk))
+    row_lo = np.full(b.size, -np.inf)
+    basic = nonbasic = None
+    if cp:  # the checkpoint times: free, defined by equality rows, basic at the start
+        a = sp.vstack([a, cp.chain]).tocsr()
+        row_lo, b = np.concatenate((row_lo, cp.chain_rhs)), np.concatenate((b, cp.chain_rhs))
+        p = cp.n_checkpoints
+        c = np.concatenate((c, np.zeros(p)))
+        lo, hi = np.concatenate((lo, np.full(p, -np.inf))), np.concatenate((hi, np.full(p, np.inf)))
+        basic = np.arange(width) >= n
+        nonbasic = np.arange(b.size) >= b.size - p
+    if xr is not None and reference_weight > 0 and has.any():
         idx = np.flatnonzero(has)
         m = idx.size
-        pick = sp.csr_matrix((np.ones(m), (np.arange(m), idx)), shape=(m, n))
+        pick = sp.csr_matrix((np.ones(m), (np.arange(m), idx)), shape=(m, width))
         a, b = _abs_rows(a, b, pick, xh[idx])  # d ≥ |x − x̂|
+        row_lo = np.concatenate((row_lo, np.full(2 * m, -np.inf)))
         c = np.concatenate((c, reference_weight * c[idx]))
         lo, hi = np.concatenate((lo, np.zeros(m))), np.concatenate((hi, np.full(m, np.inf)))
-    return LinearProgram(c=c, a=a, row_lo=np.full(b.size, -np.inf), row_hi=b, lo=lo, hi=hi)
+        if cp:
+            basic = np.concatenate((basic, np.zeros(m, dtype=bool)))
+            nonbasic = np.concatenate((nonbasic, np.zeros(2 * m, dtype=bool)))
+    return LinearProgram(c=c, a=a, row_lo=row_lo, row_hi=b, lo=lo, hi=hi,
+                         basic_columns=basic, nonbasic_rows=nonbasic)
 
 
 def _abs_rows(a: sp.csr_matrix, b: np.ndarray, m_mat: sp.csr_matrix, target: np.ndarray):
@@ -140,24 +171,32 @@ def _abs_rows(a: sp.csr_matrix, b: np.ndarray, m_mat: sp.csr_matrix, target: np.
 
 
 def _variation_lp(problem: Problem, stage1: LinearProgram, bound: float) -> LinearProgram:
-    """Stage 2: min Σ d  s.t. stage-1 constraints, c x ≤ bound, d ≥ ±(x_k − x_{k+1})."""
-    n = problem.n_segments
+    """Stage 2: min Σ d  s.t. stage-1 constraints, c x ≤ bound, d ≥ ±(x_k − x_{k+1}).
+
+    Stage 1's columns (``x`` and any checkpoint times) and rows come first, as they are."""
+    width = stage1.n_variables
     same = np.flatnonzero(problem.segment_vehicle[1:] == problem.segment_vehicle[:-1])
     m = same.size
     diff = sp.csr_matrix(
         (np.concatenate((np.ones(m), -np.ones(m))),
          (np.concatenate((np.arange(m), np.arange(m))), np.concatenate((same, same + 1)))),
-        shape=(m, n),
+        shape=(m, width),
     )
     budget = sp.vstack([stage1.a, sp.csr_matrix(stage1.c)]).tocsr()  # …, c x ≤ bound
     a, b = _abs_rows(budget, np.concatenate((stage1.row_hi, [bound])), diff, np.zeros(m))
+    basic = nonbasic = None
+    if stage1.basic_columns is not None:  # stage 1's starting basis stays dual feasible
+        basic = np.concatenate((stage1.basic_columns, np.zeros(m, dtype=bool)))
+        nonbasic = np.concatenate((stage1.nonbasic_rows, np.zeros(2 * m + 1, dtype=bool)))
     return LinearProgram(
-        c=np.concatenate((np.zeros(n), np.ones(m))),
+        c=np.concatenate((np.zeros(width), np.ones(m))),
         a=a,
-        row_lo=np.full(a.shape[0], -np.inf),
+        row_lo=np.concatenate((stage1.row_lo, np.full(2 * m + 1, -np.inf))),
         row_hi=b,
         lo=np.concatenate((stage1.lo, np.zeros(m))),
         hi=np.concatenate((stage1.hi, np.full(m, np.inf))),
+        basic_columns=basic,
+        nonbasic_rows=nonbasic,
     )
 
 
@@ -188,7 +227,9 @@ class LP(Formulation):
         every vehicle gets rows.
     diagnose
         For an infeasible order, find the zones that make it so (an IIS by deletion, in
-        ``schedule.diagnosis``; seconds on large problems). ``False`` returns the
+        ``schedule.diagnosis``; seconds on large problems, and skipped, as the message
+        says, above :data:`DIAGNOSE_MAX_CONFLICTS` pairwise conflicts, where the deletion
+        filter's one LP per conflict would take hours). ``False`` returns the
         ``infeasible`` schedule at once, for callers that try several orders (the TMS).
     ordering
         ``"improve"`` (default): the crossing order of the precedence heuristic (or of a
@@ -315,7 +356,12 @@ class LP(Formulation):
         )
         if res.status != Status.OPTIMAL or res.x is None:
             extra, diagnosis = {}, None
-            if res.status == Status.INFEASIBLE and problem.n_conflicts and diagnose:
+            message = _explain(res.status, res.message)
+            too_big = problem.n_conflicts > DIAGNOSE_MAX_CONFLICTS
+            if res.status == Status.INFEASIBLE and diagnose and too_big:
+                message += (f"; not diagnosed: {problem.n_conflicts} pairwise conflicts "
+                            f"(the diagnosis runs up to {DIAGNOSE_MAX_CONFLICTS})")
+            elif res.status == Status.INFEASIBLE and problem.n_conflicts and diagnose:
                 from .diagnosis import conflict_iis, infeasibility_error
 
                 iis = conflict_iis(problem, order)
@@ -326,7 +372,7 @@ class LP(Formulation):
                 res.status,
                 build_time_s=t_model + res.build_time_s,
                 solve_time_s=res.solve_time_s,
-                message=_explain(res.status, res.message),
+                message=message,
                 extra=extra,
                 diagnosis=diagnosis,
                 **common,
@@ -338,7 +384,8 @@ class LP(Formulation):
         if self.lexicographic:
             t_star = float(c @ x)
             stage1 = prog
-            if prog.n_variables > n:  # stage 2 keeps the reference's rows, not its tie-break
+            if reference is not None and reference.weight > 0:
+                # stage 2 keeps the reference's rows, not its tie-break
                 stage1 = order_lp(problem, order, kinematic=self.kinematic,
                                   a_max_mps2=self.a_max_mps2, **ref)
             # The solver may exceed the budget row by its tolerance (~1e-7 relative): ask for

@@ -40,6 +40,12 @@ class LinearProgram:
     (``None``: the solver's default), ``mip_max_solutions`` the number of improving
     solutions after which it stops (``None``: no such limit) and ``start`` a feasible point
     to start from (a MIP start; backends that cannot use one ignore it).
+
+    ``basic_columns`` and ``nonbasic_rows`` (boolean masks, as many of each) describe a
+    dual-feasible starting basis for an LP: those columns basic, those rows at their bound,
+    every other column at its lower bound and every other row basic (the fixed-order LP's
+    checkpoint times, :mod:`formulations.checkpoints`). Backends that cannot use one ignore
+    it.
     """
 
     c: np.ndarray
@@ -53,6 +59,8 @@ class LinearProgram:
     mip_abs_gap: float | None = None
     mip_max_solutions: int | None = None
     start: np.ndarray | None = None
+    basic_columns: np.ndarray | None = None
+    nonbasic_rows: np.ndarray | None = None
 
     @property
     def n_variables(self) -> int:

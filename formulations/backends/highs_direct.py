@@ -26,6 +26,8 @@ _STATUS = {
     highspy.HighsModelStatus.kInterrupt: Status.TIME_LIMIT,
     # stopped at LinearProgram.mip_max_solutions: an incumbent, not proven optimal
     highspy.HighsModelStatus.kSolutionLimit: Status.TIME_LIMIT,
+    # out of memory is a failed solve with HiGHS's message, not a traceback (issue 17)
+    highspy.HighsModelStatus.kMemoryLimit: Status.ERROR,
 }
 
 
@@ -60,6 +62,20 @@ def _instance() -> highspy.Highs:
         h.clearModel()
         h.clearSolver()
     return h
+
+
+def _set_basis(h: highspy.Highs, program: LinearProgram) -> None:
+    """Hand HiGHS the program's starting basis (``basic_columns``, ``nonbasic_rows``); a
+    basis HiGHS refuses is dropped (it then starts from its own)."""
+    st = highspy.HighsBasisStatus
+    col = (st.kLower, st.kBasic)
+    row = (st.kBasic, st.kLower)
+    basis = highspy.HighsBasis()
+    basis.col_status = [col[b] for b in np.asarray(program.basic_columns, dtype=int).tolist()]
+    basis.row_status = [row[b] for b in np.asarray(program.nonbasic_rows, dtype=int).tolist()]
+    basis.valid = True
+    if h.setBasis(basis) != highspy.HighsStatus.kOk:
+        h.setBasis()  # back to HiGHS's own (logical) basis
 
 
 def solve(program: LinearProgram, *, time_limit_s=None, verbose=False) -> LinearResult:
@@ -112,8 +128,15 @@ def solve(program: LinearProgram, *, time_limit_s=None, verbose=False) -> Linear
         # incumbent if it is feasible.
         start = np.ascontiguousarray(program.start, dtype=float)
         h.setSolution(int(start.size), np.arange(start.size, dtype=np.int32), start)
+    if not integer and program.basic_columns is not None:
+        _set_basis(h, program)
     t1 = time.perf_counter()
-    h.run()
+    try:
+        h.run()
+    except MemoryError:  # a bad_alloc inside HiGHS: a status, like its own memory limit
+        return LinearResult(status=Status.ERROR, x=None, build_time_s=t1 - t0,
+                            solve_time_s=time.perf_counter() - t1,
+                            message="HiGHS ran out of memory")
     t2 = time.perf_counter()
     model_status = h.getModelStatus()
     status = _STATUS.get(model_status, Status.ERROR)
