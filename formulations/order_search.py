@@ -50,7 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from traffic_opt.precedence import encounters
+from traffic_opt.precedence import encounters, zone_sequences
 from traffic_opt.problem import Problem
 
 from .kinematic_rows import ramp_times
@@ -499,6 +499,18 @@ class _Search:
         return True
 
 
+def _links(problem: Problem, side: np.ndarray) -> np.ndarray:
+    """The conflicts whose edges give the same least solution as all of them: the
+    consecutive links of every zone whose order is a sequence, all pairs of the others
+    (:func:`traffic_opt.precedence.zone_sequences`; the rest follow along the paths, as in
+    ``lp``'s rows). A start's evaluation on them costs O(occupancies), not O(pairs)."""
+    veh = problem.conflict_vehicles
+    order = veh[np.arange(problem.n_conflicts), side]
+    active = np.zeros(problem.n_conflicts, dtype=bool)
+    active[zone_sequences(problem, order).links] = True
+    return active
+
+
 def search(problem: Problem, relax: Relaxation, starts: dict, *, deadline: float | None = None,
            max_evaluations: int | None = None, window: int = 4) -> SearchResult:
     """Improve the best of ``starts`` (``{label: order_first}``) on the relaxation ``relax``.
@@ -519,7 +531,7 @@ def search(problem: Problem, relax: Relaxation, starts: dict, *, deadline: float
             side = first_side(problem, order)
             side = np.where(forced >= 0, forced, side)  # already inside goes first
             st.evaluations += 1
-            ev = relax.evaluate(side)
+            ev = relax.evaluate(side, _links(problem, side))
             bounds_[label] = np.nan if ev is None else ev.objective_s
             if ev is not None and (best is None or ev.objective_s < best[2].objective_s):
                 best = (label, side, ev)
@@ -533,7 +545,7 @@ def search(problem: Problem, relax: Relaxation, starts: dict, *, deadline: float
                                best[1])
             if side is not None:
                 st.evaluations += 1
-                ev = relax.evaluate(side)
+                ev = relax.evaluate(side, _links(problem, side))
                 if ev is not None and ev.objective_s < best[2].objective_s:
                     best = (f"{label}+repair", side, ev)
         st.accept(best[1], best[2])

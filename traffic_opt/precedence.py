@@ -70,8 +70,8 @@ def heuristic_order(problem: Problem) -> np.ndarray:
             conflicts=(c,),
         )
     reach = np.zeros((V, V), dtype=bool)
-    forced = np.flatnonzero(inside.any(axis=1))
-    rest = np.setdiff1d(np.arange(C), forced)
+    is_forced = inside.any(axis=1)
+    forced, rest = np.flatnonzero(is_forced), np.flatnonzero(~is_forced)  # (no setdiff sort)
     rest = rest[np.lexsort((rest, entry[rest].min(axis=1)))]
     # Only the first visit of a vehicle pair can change the graph: ``reach`` only grows and
     # stays acyclic, so once a pair is ordered (by an edge or a path) every later conflict
