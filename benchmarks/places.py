@@ -14,7 +14,10 @@ default) it builds the scenario and times, once each (a case at 300 AGVs takes m
   stages as the schedule reports them: ``order_s`` (heuristic, FCFS and the order search),
   ``lp_build_s``, ``lp_solve_s``, ``smooth_s``, the rest is verification and overheads;
 * the zone count, occupancies, pairwise conflicts, the order rows of the fixed-order LP
-  (between consecutive occupancies of each zone), the objective and the plan's status,
+  (between consecutive occupancies of each zone; ``order_nnz``: their nonzeros in the
+  dense form), the variables and rows of the LP solved (``lp_variables`` above the
+  segment count are the checkpoint times of :mod:`formulations.checkpoints`, used above
+  250,000 dense nonzeros), the objective and the plan's status,
   whether it verified and the smallest footprint gap in the plane (``min_gap_m``).
 
 ``--pair`` adds the cases with ``follow_zones="pair"`` (one zone per tile per vehicle pair,
@@ -48,6 +51,8 @@ COLUMNS = (
     "pairs",
     "order_rows",
     "order_nnz",
+    "lp_variables",
+    "lp_rows",
     "paths_s",
     "zones_s",
     "plan_s",
@@ -96,6 +101,8 @@ def measure(
     )
     nan = float("nan")
     row.update(
+        lp_variables=0,
+        lp_rows=0,
         plan_s=nan,
         end_to_end_s=nan,
         order_s=nan,
@@ -115,6 +122,8 @@ def measure(
     s = result.schedule
     rep = result.report
     row.update(
+        lp_variables=int(s.n_variables or 0),
+        lp_rows=int(s.n_constraints or 0),
         plan_s=t3 - t2,
         end_to_end_s=row["zones_s"] + (t3 - t2),
         order_s=s.heuristic_time_s,
@@ -222,9 +231,8 @@ def main(argv=None) -> None:
     ap.add_argument(
         "--plan-max",
         type=int,
-        default=100,
-        help="larger fleets get only the zones and the order rows (their LP's "
-        "dense order rows exceed the memory at 200 jam AGVs)",
+        default=300,
+        help="larger fleets get only the zones and the order rows",
     )
     ap.add_argument("--out", default="benchmarks/results")
     ap.add_argument("--append", action="store_true", help="keep the rows already in --out")

@@ -39,10 +39,25 @@ GOLDEN = {
 }
 
 
+# The tasks random_tasks(30, 0) drew before it refused a start zone shared with a kept
+# vehicle at draw time (issue 17; it now draws another set): the zones are pinned on these.
+RANDOM_30_0 = [("a26.2", "a20.0"), ("a9.2", "a8.1"), ("a0.2", "a2.1"), ("a25.1", "a20.1"),
+               ("a15.2", "a19.0"), ("a22.3", "a19.3"), ("a29.1", "a17.1"), ("a12.1", "a27.0"),
+               ("a1.0", "a24.0"), ("a12.2", "a13.0"), ("a3.3", "a0.0"), ("a20.3", "a16.2"),
+               ("a11.3", "a14.2"), ("g3", "a25.0"), ("a21.1", "a29.3"), ("a18.0", "a22.2"),
+               ("a8.0", "a17.3"), ("a22.1", "a18.2"), ("a23.3", "a10.2"), ("a28.0", "a10.1"),
+               ("a2.2", "a1.2"), ("a9.3", "a7.2"), ("a9.1", "a28.1"), ("a27.3", "a6.1"),
+               ("a27.1", "g0"), ("g2", "a28.3"), ("a27.2", "a8.2"), ("a6.0", "a24.2"),
+               ("a16.1", "a23.1"), ("a14.3", "a18.3")]
+
+
 @pytest.mark.parametrize("key", list(GOLDEN))
 def test_zones_match_the_earlier_implementation(key):
     kind, n, seed, tile = key
     sc = make_scenario(kind, n, seed)
+    if key[:3] == ("random", 30, 0):
+        sc = Scenario(sc.roadmap, tuple((f"agv{i}", s, g) for i, (s, g) in
+                                        enumerate(RANDOM_30_0)))
     # the earlier implementation's zones are the per-pair ones (follow_zones="pair")
     sc = Scenario(sc.roadmap, sc.vehicles, follow_tile_m=tile, follow_zones="pair")
     conflicts = sc.conflicts()

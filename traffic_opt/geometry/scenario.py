@@ -25,9 +25,14 @@ from .roadmap import Roadmap
 from .routing import Route, SegmentedPath, segment_route, shortest_route
 from .warehouse import Warehouse, WarehouseParams, build_warehouse
 
-__all__ = ["KINDS", "Scenario", "make_scenario", "random_tasks", "warehouse_jam"]
+__all__ = ["KINDS", "START_CHECK_M", "Scenario", "make_scenario", "random_tasks",
+           "warehouse_jam"]
 
 KINDS = ("jam", "random")
+# random_tasks checks a new vehicle's zones against the kept vehicles that start this close
+# (two starts in one zone are at most a zone's extent apart: corridor tiles of 4 m, aisle
+# zones up to about 17 m on the 300-aisle warehouse; the final check catches the rest).
+START_CHECK_M = 40.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -335,9 +340,13 @@ def random_tasks(n_agvs: int, seed: int = 0, *, max_attempts: int | None = None,
     between its locations, e.g. an imported layout's stations; its nodes if it has none).
 
     Tasks are drawn one by one and kept when their endpoints are distinct from (and farther
-    than two clearances from) the kept ones, a route exists that avoids the kept goals, and
-    the new goal lies on no kept path; a final check of the whole set drops any vehicle the
-    conflict detection still rejects and draws again.
+    than two clearances from) the kept ones, a route exists that avoids the kept goals, the
+    new goal lies on no kept path, and the conflict detection accepts the new vehicle with
+    the kept ones whose starts lie within :data:`START_CHECK_M` of its start (it would
+    otherwise start inside a zone with one of them; only these few paths are checked, so a
+    draw costs the same at 300 vehicles as at 30). A final check of the whole set drops
+    any vehicle the conflict detection still rejects and draws again (rare: the whole set
+    routes each vehicle around all goals, not only the earlier ones).
 
     Raises
     ------
@@ -384,6 +393,27 @@ def random_tasks(n_agvs: int, seed: int = 0, *, max_attempts: int | None = None,
             on_paths[r.lanes] = True
             used[[s, g]] = True
 
+    seg = {k: getattr(proto, k) for k in ("segment_length_m", "v_max_mps", "v_min_mps",
+                                           "a_lat_max_mps2", "geometry_tolerance_m")}
+    zones = {"follow_tile_m": proto.follow_tile_m, "follow_zones": proto.follow_zones}
+    kept_paths: list[SegmentedPath] = []
+
+    def starts_clear(s: int, route: Route) -> tuple[bool, SegmentedPath]:
+        """Whether the new vehicle shares no start zone with a nearby kept one (and isn't
+        parked on its path, or it on the new one's): the zones of those few paths only."""
+        path = segment_route(rm, route, **seg)
+        close = [k for k, (ks, _, _) in enumerate(kept)
+                 if np.hypot(*(xy[ks] - xy[s])) < START_CHECK_M]
+        if not close:
+            return True, path
+        ids = tuple(f"k{k}" for k in close) + ("new",)
+        try:
+            find_conflicts(tuple(kept_paths[k] for k in close) + (path,), ids, prox, rm,
+                           **zones)
+        except InfeasibleError as exc:
+            return "new" not in exc.vehicles, path  # kept pairs: the final check decides
+        return True, path
+
     for _ in range(attempts):
         if len(kept) == n:
             scenario = Scenario(w, tuple((f"agv{k}", pool[s], pool[g])
@@ -394,6 +424,7 @@ def random_tasks(n_agvs: int, seed: int = 0, *, max_attempts: int | None = None,
             except InfeasibleError as exc:
                 drop = max(int(v[3:]) for v in exc.vehicles)
                 kept.pop(drop)
+                kept_paths.pop(drop)
                 rebuild()
                 continue
         s, g = (int(v) for v in rng.choice(len(pool), 2, replace=False))
@@ -410,7 +441,11 @@ def random_tasks(n_agvs: int, seed: int = 0, *, max_attempts: int | None = None,
             route = shortest_route(rm, pool[s], pool[g], avoid_lanes=avoid)
         except ProblemError:
             continue
+        ok, path = starts_clear(s, route)
+        if not ok:
+            continue
         kept.append((s, g, route))
+        kept_paths.append(path)
         goal_count[near[g]] += 1
         on_paths[route.lanes] = True
         used[[s, g]] = True
