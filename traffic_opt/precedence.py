@@ -12,6 +12,7 @@ O(1) and each new edge O(V²) vectorised.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -195,8 +196,14 @@ def zone_sequences(problem: Problem, order_first: np.ndarray) -> ZoneSequences:
     return ZoneSequences(seq, linear, links)
 
 
+# encounters() per problem (problems are immutable and hash by identity): FCFS and the
+# order search both need them, 3 s a call on 2 million pairs (jam, 200 AGVs).
+_ENCOUNTERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def encounters(problem: Problem) -> np.ndarray:
-    """The *encounter* of every conflict: a label per conflict, shape ``(C,)``.
+    """The *encounter* of every conflict: a label per conflict, shape ``(C,)`` (read-only,
+    computed once per problem).
 
     Zones of one pair of vehicles whose segment ranges overlap or touch on both vehicles form
     one encounter (e.g. the tiles of a shared stretch, or a zone and its dwell-extended
@@ -209,6 +216,9 @@ def encounters(problem: Problem) -> np.ndarray:
     C = problem.n_conflicts
     if C == 0:
         return np.empty(0, dtype=int)
+    known = _ENCOUNTERS.get(problem)
+    if known is not None:
+        return known
     veh = problem.conflict_vehicles
     seg = problem.conflict_segments
     # Candidate couples within a pair: two zones touch only if their a-ranges do, so with
@@ -232,7 +242,10 @@ def encounters(problem: Problem) -> np.ndarray:
              & (sb[zi, 0] <= sb[zj, 1] + 1) & (sb[zj, 0] <= sb[zi, 1] + 1))
     graph = coo_matrix((np.ones(int(touch.sum())), (zi[touch], zj[touch])), shape=(C, C))
     _, root = connected_components(graph, directed=False)
-    return root.astype(int)
+    root = root.astype(int)
+    root.setflags(write=False)
+    _ENCOUNTERS[problem] = root
+    return root
 
 
 def fcfs_order(problem: Problem) -> np.ndarray:
