@@ -121,3 +121,13 @@ def test_lexicographic_lp_with_checkpoints_keeps_its_promise(monkeypatch):
     t1 = s.extra["stage1_objective_s"]
     assert t1 == pytest.approx(dense.objective, rel=1e-6)
     assert s.objective <= 1.01 * t1 * (1 + 1e-9)
+
+
+def test_time_limit_with_a_starting_basis_is_a_status():
+    """A zero time limit stops HiGHS before its first iteration: the result is the
+    ``time_limit`` status without a point (never a traceback or a wrong "optimal")."""
+    p = _problem(0)
+    prog = order_lp(p, heuristic_order(p), kinematic=True, checkpoints=True)
+    assert prog.basic_columns is not None
+    res = backends.solve(prog, time_limit_s=0.0)
+    assert res.status == Status.TIME_LIMIT and res.x is None
