@@ -69,11 +69,21 @@ COLUMNS = (
 
 
 def measure(
-    kind: str, n: int, follow_zones: str = "place", seed: int = 0, plan: bool = True
+    kind: str,
+    n: int,
+    follow_zones: str = "place",
+    seed: int = 0,
+    plan: bool = True,
+    repeats: int = 1,
 ) -> dict:
     """One case; with ``plan=False`` only the zones and the order rows (their count and
     nonzeros: a row sums ``ℓ x`` over both vehicles' segments up to the zone, so its
-    nonzeros grow with the path length)."""
+    nonzeros grow with the path length). With ``repeats > 1`` the zones and the plan are
+    timed that many times and the run of median end-to-end time is reported."""
+    if repeats > 1:
+        runs = [measure(kind, n, follow_zones, seed, plan) for _ in range(repeats)]
+        runs.sort(key=lambda r: (r["end_to_end_s"], r["zones_s"]))
+        return runs[(len(runs) - 1) // 2]
     t0 = time.perf_counter()
     extra = {"n_aisles": max(30, n)} if kind == "random" else {}  # room for N random tasks
     sc = make_scenario(kind, n, seed, follow_zones=follow_zones, **extra)
@@ -158,11 +168,13 @@ def write_table(rows: list[dict], path: Path, slopes: dict | None = None) -> Non
     head = [
         "# Zones per place: jam and random scenarios, 30–300 AGVs (issue 17)",
         "",
-        "Written by `python -m benchmarks.places` (one run per case; see its docstring for the"
-        " columns). `end_to_end_s` = `zones_s` + `plan_s` (`traffic_opt.plan` with the"
-        " defaults). Fleets above `--plan-max` get the zones and the order rows only:"
-        " `order_nnz` is the nonzeros of the LP's order rows (each sums ℓ·x over both"
-        " vehicles' segments up to the zone).",
+        "Written by `python -m benchmarks.places` (one run per case unless `--repeats`; see"
+        " its docstring for the columns). `end_to_end_s` = `zones_s` + `plan_s`"
+        " (`traffic_opt.plan` with the defaults). Fleets above `--plan-max` get the zones"
+        " and the order rows only. `order_nnz` is the nonzeros the LP's order rows would"
+        " have in the dense form (each sums ℓ·x over both vehicles' segments up to the"
+        " zone); `lp_variables` above the segment count are the checkpoint times of the"
+        " sparse form (`formulations/checkpoints.py`) that replaces it above 250,000.",
         "",
     ]
     if slopes:
@@ -234,6 +246,8 @@ def main(argv=None) -> None:
         default=300,
         help="larger fleets get only the zones and the order rows",
     )
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="runs per case; the run of median end-to-end time is reported")
     ap.add_argument("--out", default="benchmarks/results")
     ap.add_argument("--append", action="store_true", help="keep the rows already in --out")
     args = ap.parse_args(argv)
@@ -253,7 +267,7 @@ def main(argv=None) -> None:
         rows = [r for r in rows if (r["kind"], r["n_agvs"], r["follow_zones"]) not in cases]
     for kind, n, fz in cases:
         try:
-            row = measure(kind, n, fz, plan=n <= args.plan_max)
+            row = measure(kind, n, fz, plan=n <= args.plan_max, repeats=args.repeats)
         except Exception as exc:  # e.g. random tasks that cannot be placed: keep the others
             row = dict.fromkeys(COLUMNS, float("nan"))
             row.update(kind=kind, n_agvs=n, follow_zones=fz, status=f"error: {exc}")

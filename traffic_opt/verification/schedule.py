@@ -151,20 +151,23 @@ def _sorted_zone(problem, z: int, entry, exit_, out) -> float:
     veh = problem.occupancy_vehicle[lo:hi]
     inside = problem.occupancy_segments[lo:hi, 0] == 0
     order = np.lexsort((ex, en))
+    # The loop reads Python floats (numpy scalar indexing cost 4x more on 8,000 zones).
+    en_l, ex_l, veh_l = en.tolist(), ex.tolist(), veh.tolist()
     # (latest exit, its vehicle) and the latest exit of another vehicle than that one.
     best_t, best_v, other_t = -np.inf, -1, -np.inf
     best_j = other_j = -1
     min_gap = np.inf
     overlapping = False
     for j in order.tolist():
-        v = int(veh[j])
+        v = veh_l[j]
         prev_t, prev_j = (other_t, other_j) if v == best_v else (best_t, best_j)
         if prev_j >= 0:
-            gap = en[j] - prev_t
-            min_gap = min(min_gap, gap)
+            gap = en_l[j] - prev_t
+            if gap < min_gap:
+                min_gap = gap
             if gap < ct - TIME_TOL_S and not overlapping:
                 overlapping = True
-                pv = int(veh[prev_j])
+                pv = veh_l[prev_j]
                 out.append(
                     Violation(
                         "overlap",
@@ -177,12 +180,12 @@ def _sorted_zone(problem, z: int, entry, exit_, out) -> float:
                         limit=ct,
                     )
                 )
-        if ex[j] > best_t:
+        if ex_l[j] > best_t:
             if v != best_v:
                 other_t, other_j = best_t, best_j
-            best_t, best_v, best_j = float(ex[j]), v, j
-        elif v != best_v and ex[j] > other_t:
-            other_t, other_j = float(ex[j]), j
+            best_t, best_v, best_j = ex_l[j], v, j
+        elif v != best_v and ex_l[j] > other_t:
+            other_t, other_j = ex_l[j], j
     starters = sorted(set(veh[inside].tolist()))
     if len(starters) > 1 and not overlapping:
         names = " and ".join(repr(ids[i]) for i in starters)
