@@ -14,7 +14,10 @@ default) it builds the scenario and times, once each (a case at 300 AGVs takes m
   stages as the schedule reports them: ``order_s`` (heuristic, FCFS and the order search),
   ``lp_build_s``, ``lp_solve_s``, ``smooth_s``, the rest is verification and overheads;
 * the zone count, occupancies, pairwise conflicts, the order rows of the fixed-order LP
-  (between consecutive occupancies of each zone), the objective and the plan's status,
+  (between consecutive occupancies of each zone; ``order_nnz``: their nonzeros in the
+  dense form), the variables and rows of the LP solved (``lp_variables`` above the
+  segment count are the checkpoint times of :mod:`formulations.checkpoints`, used above
+  250,000 dense nonzeros), the objective and the plan's status,
   whether it verified and the smallest footprint gap in the plane (``min_gap_m``).
 
 ``--pair`` adds the cases with ``follow_zones="pair"`` (one zone per tile per vehicle pair,
@@ -48,6 +51,8 @@ COLUMNS = (
     "pairs",
     "order_rows",
     "order_nnz",
+    "lp_variables",
+    "lp_rows",
     "paths_s",
     "zones_s",
     "plan_s",
@@ -64,11 +69,21 @@ COLUMNS = (
 
 
 def measure(
-    kind: str, n: int, follow_zones: str = "place", seed: int = 0, plan: bool = True
+    kind: str,
+    n: int,
+    follow_zones: str = "place",
+    seed: int = 0,
+    plan: bool = True,
+    repeats: int = 1,
 ) -> dict:
     """One case; with ``plan=False`` only the zones and the order rows (their count and
     nonzeros: a row sums ``ℓ x`` over both vehicles' segments up to the zone, so its
-    nonzeros grow with the path length)."""
+    nonzeros grow with the path length). With ``repeats > 1`` the zones and the plan are
+    timed that many times and the run of median end-to-end time is reported."""
+    if repeats > 1:
+        runs = [measure(kind, n, follow_zones, seed, plan) for _ in range(repeats)]
+        runs.sort(key=lambda r: (r["end_to_end_s"], r["zones_s"]))
+        return runs[(len(runs) - 1) // 2]
     t0 = time.perf_counter()
     extra = {"n_aisles": max(30, n)} if kind == "random" else {}  # room for N random tasks
     sc = make_scenario(kind, n, seed, follow_zones=follow_zones, **extra)
@@ -96,6 +111,8 @@ def measure(
     )
     nan = float("nan")
     row.update(
+        lp_variables=0,
+        lp_rows=0,
         plan_s=nan,
         end_to_end_s=nan,
         order_s=nan,
@@ -115,6 +132,8 @@ def measure(
     s = result.schedule
     rep = result.report
     row.update(
+        lp_variables=int(s.n_variables or 0),
+        lp_rows=int(s.n_constraints or 0),
         plan_s=t3 - t2,
         end_to_end_s=row["zones_s"] + (t3 - t2),
         order_s=s.heuristic_time_s,
@@ -149,11 +168,13 @@ def write_table(rows: list[dict], path: Path, slopes: dict | None = None) -> Non
     head = [
         "# Zones per place: jam and random scenarios, 30–300 AGVs (issue 17)",
         "",
-        "Written by `python -m benchmarks.places` (one run per case; see its docstring for the"
-        " columns). `end_to_end_s` = `zones_s` + `plan_s` (`traffic_opt.plan` with the"
-        " defaults). Fleets above `--plan-max` get the zones and the order rows only:"
-        " `order_nnz` is the nonzeros of the LP's order rows (each sums ℓ·x over both"
-        " vehicles' segments up to the zone).",
+        "Written by `python -m benchmarks.places` (one run per case unless `--repeats`; see"
+        " its docstring for the columns). `end_to_end_s` = `zones_s` + `plan_s`"
+        " (`traffic_opt.plan` with the defaults). Fleets above `--plan-max` get the zones"
+        " and the order rows only. `order_nnz` is the nonzeros the LP's order rows would"
+        " have in the dense form (each sums ℓ·x over both vehicles' segments up to the"
+        " zone); `lp_variables` above the segment count are the checkpoint times of the"
+        " sparse form (`formulations/checkpoints.py`) that replaces it above 250,000.",
         "",
     ]
     if slopes:
@@ -222,10 +243,11 @@ def main(argv=None) -> None:
     ap.add_argument(
         "--plan-max",
         type=int,
-        default=100,
-        help="larger fleets get only the zones and the order rows (their LP's "
-        "dense order rows exceed the memory at 200 jam AGVs)",
+        default=300,
+        help="larger fleets get only the zones and the order rows",
     )
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="runs per case; the run of median end-to-end time is reported")
     ap.add_argument("--out", default="benchmarks/results")
     ap.add_argument("--append", action="store_true", help="keep the rows already in --out")
     args = ap.parse_args(argv)
@@ -245,7 +267,7 @@ def main(argv=None) -> None:
         rows = [r for r in rows if (r["kind"], r["n_agvs"], r["follow_zones"]) not in cases]
     for kind, n, fz in cases:
         try:
-            row = measure(kind, n, fz, plan=n <= args.plan_max)
+            row = measure(kind, n, fz, plan=n <= args.plan_max, repeats=args.repeats)
         except Exception as exc:  # e.g. random tasks that cannot be placed: keep the others
             row = dict.fromkeys(COLUMNS, float("nan"))
             row.update(kind=kind, n_agvs=n, follow_zones=fz, status=f"error: {exc}")
