@@ -30,7 +30,7 @@ def test_each_pipeline_sets_its_pair(wh):
     assert set(PIPELINES) == {"paper", "drivable"}
     assert paper.pipeline == "paper"  # the default until the drivable one meets the targets
     assert (paper.formulation, paper.smoother, paper.continuation) == ("lp", "paper", False)
-    assert paper.order_budget_s == pytest.approx(0.15) and paper.smoother_options == {}
+    assert paper.order_budget_s == pytest.approx(0.15) and paper.smoother_options == {"cap_boundaries": True}
     assert (drivable.formulation, drivable.smoother, drivable.continuation) == (
         "lp",
         "spline",
@@ -46,7 +46,7 @@ def test_options_override_within_a_pipeline(wh):
     rm, seg = wh
     t = TMS(rm, pipeline="drivable", smoother="paper")
     # the paper smoother takes no time limit; the rows and the continuation stay
-    assert t.smoother == "paper" and t.smoother_options == {} and t.continuation
+    assert t.smoother == "paper" and t.smoother_options == {"cap_boundaries": True} and t.continuation
     assert _kinematic_rows(t, _states(seg)) > 0
     t = TMS(
         rm,

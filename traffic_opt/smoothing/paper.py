@@ -9,6 +9,9 @@ Reading of §IV-B (the paper's boundary conditions, made precise)
 * At a rest node (:attr:`Vehicle.stop_boundaries <traffic_opt.problem.Vehicle.stop_boundaries>`,
   a stop-and-turn at a kink) the segment before it ends, and the segment after it starts,
   at rest (``v = a = 0``).
+* With ``cap_boundaries`` (not the paper's reading; the TMS sets it, see
+  :class:`PaperSmoother`) a segment ends at ``min(v_{k+1}, v_max_k)``: never above its own
+  bound, where the next segment is faster than this one may be.
 * So every boundary state is known before any quintic is built: the segments are
   independent, and FixFix runs vectorised over all segments of all vehicles at once.
 * Where the FixFix speed dips below zero, the segment is rebuilt by
@@ -24,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ProblemError
 from ..polynomials import piece_range, poly_derivative
 from ..trajectory import Trajectory
 from . import fixfix
@@ -104,17 +108,21 @@ class Pieces:
         )
 
 
-def paper_boundary_states(schedule):
-    """Flat ``(v_start, a_start, v_end, a_end)`` per segment under the §IV-B reading."""
+def paper_boundary_states(schedule, *, cap_boundaries: bool = False):
+    """Flat ``(v_start, a_start, v_end, a_end)`` per segment under the §IV-B reading
+    (with ``cap_boundaries``, an inner boundary's speed is at most the bound of the segment
+    it ends)."""
     p = schedule.problem
     v = schedule.speed_mps
     first, last = p.offsets[:-1], p.offsets[1:] - 1
     v_start = v.copy()
+    if cap_boundaries:
+        v_start[1:] = np.minimum(v[1:], p.v_max_mps[:-1])
     v_start[first] = [veh.v0_mps for veh in p.vehicles]
     a_start = np.zeros_like(v)
     a_start[first] = [veh.a0_mps2 for veh in p.vehicles]
     v_end = np.empty_like(v)
-    v_end[:-1] = v[1:]
+    v_end[:-1] = v_start[1:] if cap_boundaries else v[1:]
     v_end[last] = 0.0
     rest = p.stop_segments  # the segment after each rest node starts at rest
     v_start[rest] = 0.0
@@ -126,7 +134,8 @@ def _segment_starts(p) -> np.ndarray:
     return np.concatenate([veh.segment_start_m[:-1] for veh in p.vehicles])
 
 
-def paper_pieces(schedule, *, use_three_phase: bool = True) -> tuple[Pieces, dict]:
+def paper_pieces(schedule, *, use_three_phase: bool = True,
+                 cap_boundaries: bool = False) -> tuple[Pieces, dict]:
     """Build the paper smoother's pieces; also returns diagnostics.
 
     Returns
@@ -141,7 +150,7 @@ def paper_pieces(schedule, *, use_three_phase: bool = True) -> tuple[Pieces, dic
     t0 = times[slot]
     T = times[slot + 1] - t0
     L = p.length_m
-    vs, as_, ve, ae = paper_boundary_states(schedule)
+    vs, as_, ve, ae = paper_boundary_states(schedule, cap_boundaries=cap_boundaries)
     c = fixfix.coefficients(L, T, vs, as_, ve, ae)
     c[:, 0] = _segment_starts(p)
 
@@ -217,6 +226,14 @@ class PaperSmoother(Smoother):
         Rebuild segments whose FixFix speed dips below zero with the three-phase
         construction (the paper's method). ``False`` keeps plain FixFix everywhere, which
         can reverse.
+    cap_boundaries
+        End each segment at ``min(v_{k+1}, v_max_k)`` instead of the next segment's Step-1
+        speed (the paper's reading, the default). The TMS sets it: under the paper's
+        reading a vehicle at rest before a slow segment (a 0.2 m/s lane) followed by a
+        faster one must end the slow segment at the fast speed, so its three-phase piece
+        stands still first and drives later. A receding horizon that re-plans every period
+        from that same resting state then never moves. Capped, the slow segment ends at its
+        own bound and the vehicle sets off at once. Travel times (the ``τ_k``) are the same.
 
     The result's ``info`` is the dict of :func:`paper_pieces`: ``three_phase_segments``
     (flat segment indices), ``three_phase_ok`` (whether each met ``v ≥ 0``), ...
@@ -225,9 +242,14 @@ class PaperSmoother(Smoother):
     name = "paper"
     continuous = True
 
-    def __init__(self, *, three_phase: bool = True):
+    def __init__(self, *, three_phase: bool = True, cap_boundaries: bool = False):
         self.three_phase = three_phase
+        self.cap_boundaries = cap_boundaries
 
     def smooth(self, schedule) -> SmootherResult:
-        pieces, info = paper_pieces(schedule, use_three_phase=self.three_phase)
+        for name in ("three_phase", "cap_boundaries"):
+            if not isinstance(getattr(self, name), bool):
+                raise ProblemError(f"expected True or False, got {getattr(self, name)!r}", name)
+        pieces, info = paper_pieces(schedule, use_three_phase=self.three_phase,
+                                    cap_boundaries=bool(self.cap_boundaries))
         return SmootherResult(pieces.trajectories(), info, continuous=self.continuous)

@@ -59,7 +59,11 @@ class TMS:
         was measured); a tick with no drivable crossing order plans without the rows
         (see :meth:`plan`). ``formulation``, ``smoother``, ``formulation_options``,
         ``smoother_options``, ``continuation`` and ``order_budget_s`` override the
-        pipeline's choice one by one. The default stays ``"paper"`` until the drivable
+        pipeline's choice one by one. The ``paper`` smoother, by name, gets
+        ``cap_boundaries=True`` unless ``smoother_options`` sets it: under the paper's
+        reading a vehicle at rest before a slow lane followed by a faster one would plan to
+        stand still at every tick (see :class:`~traffic_opt.smoothing.paper.PaperSmoother`).
+        The default stays ``"paper"`` until the drivable
         pipeline meets the jam's tick-time targets (``benchmarks.tms``, issue 21).
     formulation, smoother
         Step-1 formulation and Step-2 smoother (names or instances), with their options;
@@ -173,6 +177,10 @@ class TMS:
             # from a disturbed state whose limits cannot be met the spline's QP otherwise
             # took up to 14 s in one tick
             self.smoother_options.setdefault("time_limit_s", 0.25 * self.period_s)
+        if self.smoother == "paper":
+            # the paper's reading stalls a receding horizon before a slow lane followed by a
+            # faster one (see PaperSmoother, cap_boundaries)
+            self.smoother_options.setdefault("cap_boundaries", True)
         if continuation is None:
             continuation = chosen["continuation"]
         self.footprint_radius_m = float(footprint_radius_m)
