@@ -80,7 +80,8 @@ def _write(path: Path, rows: list[dict]) -> None:
         return
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        names = list(dict.fromkeys(k for r in rows for k in r))  # rows of earlier runs too
+        w = csv.DictWriter(f, fieldnames=names)
         w.writeheader()
         w.writerows(rows)
 
@@ -201,7 +202,11 @@ def run_budget(cases, budgets, out: Path, log) -> list[dict]:
 def _loop_stats(res, tms, label: dict) -> dict:
     ticks = [r for r in res.ticks if r.n_vehicles]
     tot = np.array([r.total_s for r in ticks])
-    return dict(**label, mission_s=res.mission_time_s, ticks=len(ticks),
+    arrived = [t for t, _, what, _ in res.events if what == "arrived"]
+    return dict(**label, mission_s=res.mission_time_s,
+                mean_arrival_s=statistics.fmean(arrived) if label["kind"] == "jam" and arrived
+                else math.nan, flips=int(sum(r["churn"] for r in tms.rows)),
+                ticks=len(ticks),
                 failed=res.failed_ticks, collisions=len(res.monitor.collisions),
                 tick_median_ms=1e3 * float(np.median(tot)),
                 tick_p90_ms=1e3 * float(np.percentile(tot, 90)),
@@ -209,12 +214,17 @@ def _loop_stats(res, tms, label: dict) -> dict:
                 over_period=int(np.sum(tot > tms.period_s)))
 
 
-def run_loop(missions, jam, out: Path, log) -> list[dict]:
+def run_loop(missions, jam, out: Path, log, jam_repeats: int = 3) -> list[dict]:
     from traffic_opt.geometry import warehouse_jam
     from traffic_opt.sim import SimConfig, Simulation, make_tasks, mission_layout
-    from traffic_opt.tms import TMS, Itinerary
+    from traffic_opt.tms import Itinerary
 
-    rows = []
+    from .order_loop import RecordingTMS as TMS  # the TMS, counting order flips per tick
+
+    # the rows of an earlier run for the kinds not run now (e.g. ``--missions ""``)
+    kinds = {"mission"} if missions else set()
+    kinds |= {"jam"} if jam else set()
+    rows = [r for r in _read(out / "loop.csv") if r["kind"] not in kinds]
     for n, seed in missions:
         layout = mission_layout(n, n_aisles=10, n_loading_gates=4)
         tasks = make_tasks(layout, 10, seed=seed)
@@ -231,8 +241,11 @@ def run_loop(missions, jam, out: Path, log) -> list[dict]:
     for n in jam:
         sc = warehouse_jam(n)
         its = {vid: Itinerary((p,)) for vid, p in zip(sc.ids, sc.paths)}
-        for name, budget in (("cascade", 0), ("improved", "auto")):
-            tms = TMS(sc.roadmap, order_budget_s=budget)
+        # the cascade is deterministic; the search's wall-clock budget is not: repeats
+        runs = ([("cascade", 0, "auto")] + [("improved", "auto", "auto")] * max(1, jam_repeats)
+                + [("improved, order_hold_s=1", "auto", 1.0)] * max(1, jam_repeats))
+        for name, budget, hold in runs:
+            tms = TMS(sc.roadmap, order_budget_s=budget, order_hold_s=hold)
             res = Simulation.from_itineraries(
                 sc.roadmap, its, tms=tms,
                 config=SimConfig(t_max_s=3600.0, record_every_s=None)).run()
@@ -319,16 +332,37 @@ def write_report(out: Path, header: str) -> None:
                   "physical vehicles (within a_max/j_max, the simulation's default since "
                   "issue 20). Missions: 10 pallets, `mission_layout(N, n_aisles=10, "
                   "n_loading_gates=4)`.\n",
-                  "| scenario | N | seed | TMS | mission s | ticks | failed | collisions | "
-                  "tick median ms | p90 ms | max ms | ticks over the period |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "| scenario | N | seed | TMS | mission s | mean arrival s | order flips | "
+                  "ticks | failed | collisions | tick median ms | p90 ms | max ms | "
+                  "ticks over the period |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in loop:
+            arrival = r.get("mean_arrival_s", math.nan)
+            arrival = f"{arrival:.1f}" if isinstance(arrival, float) and math.isfinite(
+                arrival) else "–"
+            flips = r.get("flips", "")
+            flips = f"{int(flips)}" if isinstance(flips, float) else "–"
             lines.append(f"| {r['kind']} | {int(r['n_agvs'])} | {int(r['seed'])} | {r['tms']} "
-                         f"| {r['mission_s']:.1f} | {int(r['ticks'])} | {int(r['failed'])} | "
+                         f"| {r['mission_s']:.1f} | {arrival} | {flips} | {int(r['ticks'])} | "
+                         f"{int(r['failed'])} | "
                          f"{int(r['collisions'])} | {r['tick_median_ms']:.1f} | "
                          f"{r['tick_p90_ms']:.1f} | {r['tick_max_ms']:.0f} | "
                          f"{int(r['over_period'])} |")
         lines.append("")
+        cases = dict.fromkeys((r["kind"], int(r["n_agvs"]), int(r["seed"])) for r in loop)
+        summary = []
+        for kind, n, seed in cases:
+            g = [r for r in loop if (r["kind"], int(r["n_agvs"]), int(r["seed"])) ==
+                 (kind, n, seed)]
+            base = [r["mission_s"] for r in g if r["tms"] == "cascade"]
+            imp = [r["mission_s"] for r in g if r["tms"] == "improved"]
+            if base and imp:
+                med = statistics.median(imp)
+                summary.append(f"{kind} {n} seed {seed}: {100 * (med / base[0] - 1):+.1f} %"
+                               + (f" (median of {len(imp)} runs)" if len(imp) > 1 else ""))
+        if summary:
+            lines += ["Mission time of the improvement against the cascade: "
+                      + "; ".join(summary) + ".", ""]
     (out / "table.md").write_text("\n".join(lines) + "\n")
     if budget:
         write_plot(budget, out / "budget.png", header)
@@ -383,6 +417,8 @@ def main(argv=None) -> None:
                     help="kind:N:seed,... (default random 20/30 seeds 0-4, grid 20-40 0-2)")
     ap.add_argument("--missions", default="3:0,3:1,3:2,6:0,6:1,6:2,10:0,10:1,10:2")
     ap.add_argument("--jam", default="30")
+    ap.add_argument("--jam-repeats", type=int, default=3,
+                    help="runs of the improved TMS on the jam (its wall-clock budget varies)")
     ap.add_argument("--quick", action="store_true", help="a small subset, to /tmp by default")
     ap.add_argument("--reuse-milp", action="store_true",
                     help="gaps: rerun the LPs, keep the MILP figures of the gaps.csv there")
@@ -428,7 +464,7 @@ def main(argv=None) -> None:
     for part, fn in (("gaps", lambda: run_gaps(cases, limit, repeats, out, log,
                                                args.reuse_milp)),
                      ("budget", lambda: run_budget(bcases, budgets, out, log)),
-                     ("loop", lambda: run_loop(missions, jam, out, log))):
+                     ("loop", lambda: run_loop(missions, jam, out, log, args.jam_repeats))):
         if part in parts:
             note(f"{part}: start, {uptime()}")
             fn()

@@ -25,7 +25,7 @@ from ..plans import Plan
 from ..problem import Problem
 from ..schedule import Status
 from .horizon import Horizon, HorizonBuilder
-from .ordering import ORDER_RULES, BackgroundSearch, OrderCascade
+from .ordering import ORDER_RULES, BackgroundSearch, OrderCascade, executed_order, switch_pays
 from .state import ActivePlan, TickRecord, VehicleState
 from .zones import zone_table
 
@@ -35,11 +35,11 @@ __all__ = ["PIPELINES", "TMS"]
 PIPELINES = {
     # the paper's pair: lp without kinematic rows, the paper's smoother
     "paper": {"formulation": "lp", "smoother": "paper", "kinematic": False,
-              "continuation": False, "order_budget_share": 0.15},
+              "continuation": False, "order_budget_share": 0.15, "order_hold_s": 0.0},
     # plans within a_max/j_max: lp with kinematic rows, the spline, the continuation, no
     # order improvement (measured: it costs ticks within the limits, see TMS.drivable)
     "drivable": {"formulation": "lp", "smoother": "spline", "kinematic": True,
-                 "continuation": True, "order_budget_share": 0.0},
+                 "continuation": True, "order_budget_share": 0.0, "order_hold_s": 0.0},
 }
 
 
@@ -152,7 +152,7 @@ class TMS:
                  plane_check: bool = True, coordinate: bool = True,
                  continuation: bool | None = None, continuation_weight: float = 1e-3,
                  commit_s: float = 0.0, order_budget_s: float | str | None = "auto",
-                 clearance_time_s: float = 0.0):
+                 order_hold_s: float | str = "auto", clearance_time_s: float = 0.0):
         rm = getattr(roadmap, "roadmap", roadmap)
         if not isinstance(rm, Roadmap):
             raise ProblemError(f"expected a Roadmap, got {type(roadmap).__name__}", "roadmap")
@@ -203,6 +203,13 @@ class TMS:
             raise ProblemError(f"must be 'auto', None or finite and >= 0, got "
                                f"{order_budget_s!r}", "order_budget_s")
         self.order_budget_s = order_budget_s
+        if order_hold_s == "auto":
+            order_hold_s = chosen["order_hold_s"]
+        elif not (isinstance(order_hold_s, (int, float)) and math.isfinite(order_hold_s)
+                  and order_hold_s >= 0):
+            raise ProblemError(f"must be 'auto' or finite and >= 0, got {order_hold_s!r}",
+                               "order_hold_s")
+        self.order_hold_s = float(order_hold_s)
         if not (isinstance(clearance_time_s, (int, float)) and math.isfinite(clearance_time_s)
                 and clearance_time_s >= 0):
             raise ProblemError(f"must be finite and >= 0, got {clearance_time_s!r}",
@@ -412,6 +419,9 @@ class TMS:
             found = self._search.take_order()  # a background MILP's, see below
             if found is not None:
                 previous = {**(previous or {}), **found}
+            executed = (executed_order(problem, keys, self.active.order)
+                        if improver is not None and self.active is not None
+                        else np.full(problem.n_conflicts, -1))
             orders = cascade.candidates(problem, keys, previous,
                                         held_first=improver is not None or found is not None)
         else:
@@ -426,7 +436,10 @@ class TMS:
                     better = improver.solve(problem, warm_start=schedule, reference=ref)
                     if better.status == Status.OPTIMAL and better.ok:
                         same = np.array_equal(better.order_first, schedule.order_first)
-                        tries = [better] if same else [better, schedule]
+                        if same:
+                            tries = [better]
+                        elif switch_pays(schedule, better, executed, self.order_hold_s):
+                            tries = [better, schedule]
                 for s in tries:
                     try:
                         return api.smooth(s, self.smoother, **self.smoother_options)

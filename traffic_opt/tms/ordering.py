@@ -18,7 +18,14 @@ from ..precedence import fcfs_order, heuristic_order
 from ..problem import Problem
 from ..schedule import Schedule, Status
 
-__all__ = ["ORDER_RULES", "BackgroundSearch", "OrderCascade", "fcfs_order"]
+__all__ = [
+    "ORDER_RULES",
+    "BackgroundSearch",
+    "OrderCascade",
+    "executed_order",
+    "fcfs_order",
+    "switch_pays",
+]
 
 
 def _inside(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
@@ -29,6 +36,46 @@ def _inside(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
 
 
 ORDER_RULES = ("fcfs", "heuristic")  # the values of ``TMS(order_rule=...)``
+
+
+def executed_order(problem: Problem, keys: Sequence, previous: dict | None) -> np.ndarray:
+    """Per conflict, the vehicle (index) that the previous plan's order ``previous``
+    (``{zone key: first vehicle id}``) sends first there, or −1 where it has none (a zone it
+    did not know): the order the vehicles are executing."""
+    out = np.full(problem.n_conflicts, -1, dtype=int)
+    if not previous or not keys:
+        return out
+    index = {v: i for i, v in enumerate(problem.vehicle_ids)}
+    held = np.array([index.get(previous.get(k), -1) for k in keys], dtype=int)
+    veh = problem.conflict_vehicles
+    ok = (held >= 0) & ((held == veh[:, 0]) | (held == veh[:, 1]))
+    out[ok] = held[ok]
+    return out
+
+
+def switch_pays(held: Schedule, new: Schedule, executed: np.ndarray, hold_s: float) -> bool:
+    """Whether the crossing order of ``new`` saves enough travel time against ``held`` (the
+    schedule of the carried-over order) to pay for switching to it.
+
+    ``executed`` is the order being executed (:func:`executed_order`, −1 on new zones). A
+    vehicle of a zone where ``held`` keeps the executed order and ``new`` reverses it must
+    change what it is doing, which a physical vehicle cannot follow at once (a stop it was
+    not braking for, or a start: about ``v / a_max`` lost against a plan that assumes any
+    acceleration). So the switch is taken only if the total travel time falls by at least
+    ``hold_s`` per such vehicle: ``Σ travel(held) − Σ travel(new) ≥ hold_s × n_changed``.
+    Changes on zones the previous plan did not know, or where ``held`` already departs
+    from it, cost nothing (``n_changed = 0``: any order no worse than ``held`` is taken).
+    Without the rule the search flipped zones of the 30-AGV jam back and forth from tick
+    to tick for gains of 0.02–0.2 s of mean travel time, and the physically driven jam
+    took longer than without the search (``benchmarks.order_loop``).
+    """
+    if held.order_first is None or new.order_first is None:
+        return True
+    old, now = np.asarray(held.order_first), np.asarray(new.order_first)
+    changed = (executed >= 0) & (old == executed) & (now != executed)
+    n_changed = np.unique(held.problem.conflict_vehicles[changed]).size
+    gain = float(np.sum(held.travel_times_s) - np.sum(new.travel_times_s))
+    return gain >= hold_s * n_changed - 1e-9
 
 
 @dataclass(frozen=True)
@@ -105,12 +152,8 @@ class OrderCascade:
             return None
         if base is None:
             base = fcfs_order(problem)
-        ids = problem.vehicle_ids
-        index = {v: i for i, v in enumerate(ids)}
-        held = np.array([index.get(previous.get(k), -1) for k in keys], dtype=int)
-        veh = problem.conflict_vehicles
-        ok = (held >= 0) & ((held == veh[:, 0]) | (held == veh[:, 1]))
-        ok &= ~_inside(problem)[1]  # the forced order stays
+        held = executed_order(problem, keys, previous)
+        ok = (held >= 0) & ~_inside(problem)[1]  # the forced order stays
         if not ok.any():
             return None
         out = base.copy()
