@@ -331,7 +331,13 @@ def write_report(out: Path, header: str) -> None:
                   "first) and without (`0`: the cascade's first feasible order), driving "
                   "physical vehicles (within a_max/j_max, the simulation's default since "
                   "issue 20). Missions: 10 pallets, `mission_layout(N, n_aisles=10, "
-                  "n_loading_gates=4)`.\n",
+                  "n_loading_gates=4)`. The jam runs the improvement several times, since "
+                  "its wall-clock budget makes every run differ, and as often with "
+                  "`order_hold_s=1` (the hysteresis, off by default); *mean arrival*: of "
+                  "the jam's vehicles; *order flips*: zones whose first vehicle changed "
+                  "against the previous tick's plan, summed over the ticks (– where the "
+                  "run predates the column). See benchmarks/README.md for why the jam does "
+                  "not get faster.\n",
                   "| scenario | N | seed | TMS | mission s | mean arrival s | order flips | "
                   "ticks | failed | collisions | tick median ms | p90 ms | max ms | "
                   "ticks over the period |",

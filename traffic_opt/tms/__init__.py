@@ -45,7 +45,10 @@ solves each candidate itself, and the tick then fails fast; the others get a las
 (``qp``/``nlp``/``milp`` choose their own order). A formulation with ``improves_order``
 (``lp``'s default ``ordering="improve"``) then improves the first feasible candidate's order
 within ``order_budget_s`` (15 % of the period), the previous tick's order being tried first,
-so that the improvement carries over from tick to tick (issue 22).
+so that the improvement carries over from tick to tick (issue 22). ``order_hold_s`` (off by
+default) adds hysteresis: the improved order replaces the executed one only if it saves that
+much travel time per vehicle whose order it reverses
+(:func:`~traffic_opt.tms.ordering.switch_pays`).
 
 Two pipelines, one argument apart: ``TMS(roadmap, pipeline="paper")`` (the default) is the
 paper's pair, ``lp`` without kinematic rows and the ``paper`` smoother;
