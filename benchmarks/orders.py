@@ -221,10 +221,10 @@ def run_loop(missions, jam, out: Path, log, jam_repeats: int = 3) -> list[dict]:
 
     from .order_loop import RecordingTMS as TMS  # the TMS, counting order flips per tick
 
-    # the rows of an earlier run for the kinds not run now (e.g. ``--missions ""``)
-    kinds = {"mission"} if missions else set()
-    kinds |= {"jam"} if jam else set()
-    rows = [r for r in _read(out / "loop.csv") if r["kind"] not in kinds]
+    # the rows of an earlier run for the cases not run now (e.g. ``--missions ""``)
+    now = {("mission", n, s) for n, s in missions} | {("jam", n, s) for n, s in jam}
+    rows = [r for r in _read(out / "loop.csv")
+            if (r["kind"], int(r["n_agvs"]), int(r["seed"])) not in now]
     for n, seed in missions:
         layout = mission_layout(n, n_aisles=10, n_loading_gates=4)
         tasks = make_tasks(layout, 10, seed=seed)
@@ -238,20 +238,25 @@ def run_loop(missions, jam, out: Path, log, jam_repeats: int = 3) -> list[dict]:
                 f"tick median {rows[-1]['tick_median_ms']:.1f} ms, max "
                 f"{rows[-1]['tick_max_ms']:.0f} ms")
             _write(out / "loop.csv", rows)
-    for n in jam:
-        sc = warehouse_jam(n)
+    for n, shift in jam:
+        # the seed column of a jam row is its shift (0: warehouse_jam's default, n // 2)
+        sc = warehouse_jam(n, shift=shift or None)
         its = {vid: Itinerary((p,)) for vid, p in zip(sc.ids, sc.paths)}
-        # the cascade is deterministic; the search's wall-clock budget is not: repeats
-        runs = ([("cascade", 0, "auto")] + [("improved", "auto", "auto")] * max(1, jam_repeats)
-                + [("improved, order_hold_s=1", "auto", 1.0)] * max(1, jam_repeats))
+        # the cascade is deterministic; the search's wall-clock budget is not: repeats, and
+        # the hysteresis on the default jam only
+        runs = [("cascade", 0, "auto")] + [("improved", "auto", "auto")] * max(1, jam_repeats)
+        if not shift:
+            runs += [("improved, order_hold_s=1", "auto", 1.0)] * max(1, jam_repeats)
         for name, budget, hold in runs:
             tms = TMS(sc.roadmap, order_budget_s=budget, order_hold_s=hold)
             res = Simulation.from_itineraries(
                 sc.roadmap, its, tms=tms,
                 config=SimConfig(t_max_s=3600.0, record_every_s=None)).run()
-            rows.append(_loop_stats(res, tms, dict(kind="jam", n_agvs=n, seed=0, tms=name)))
-            log(f"loop jam N={n} {name}: {rows[-1]['mission_s']:.1f} s, tick median "
-                f"{rows[-1]['tick_median_ms']:.1f} ms, max {rows[-1]['tick_max_ms']:.0f} ms")
+            rows.append(_loop_stats(res, tms, dict(kind="jam", n_agvs=n, seed=shift,
+                                                   tms=name)))
+            log(f"loop jam N={n} shift {shift} {name}: {rows[-1]['mission_s']:.1f} s, tick "
+                f"median {rows[-1]['tick_median_ms']:.1f} ms, max "
+                f"{rows[-1]['tick_max_ms']:.0f} ms")
             _write(out / "loop.csv", rows)
     return rows
 
@@ -336,8 +341,9 @@ def write_report(out: Path, header: str) -> None:
                   "`order_hold_s=1` (the hysteresis, off by default); *mean arrival*: of "
                   "the jam's vehicles; *order flips*: zones whose first vehicle changed "
                   "against the previous tick's plan, summed over the ticks (– where the "
-                  "run predates the column). See benchmarks/README.md for why the jam does "
-                  "not get faster.\n",
+                  "run predates the column). For the jam the seed column is "
+                  "`warehouse_jam`'s `shift` (0: its default, N // 2 = 15, the paper's). "
+                  "See benchmarks/README.md for the jam, tick by tick.\n",
                   "| scenario | N | seed | TMS | mission s | mean arrival s | order flips | "
                   "ticks | failed | collisions | tick median ms | p90 ms | max ms | "
                   "ticks over the period |",
@@ -422,7 +428,8 @@ def main(argv=None) -> None:
     ap.add_argument("--budget-cases", default=None,
                     help="kind:N:seed,... (default random 20/30 seeds 0-4, grid 20-40 0-2)")
     ap.add_argument("--missions", default="3:0,3:1,3:2,6:0,6:1,6:2,10:0,10:1,10:2")
-    ap.add_argument("--jam", default="30")
+    ap.add_argument("--jam", default="30",
+                    help="N[:shift],... (warehouse_jam; shift 0 or none: its default N // 2)")
     ap.add_argument("--jam-repeats", type=int, default=3,
                     help="runs of the improved TMS on the jam (its wall-clock budget varies)")
     ap.add_argument("--quick", action="store_true", help="a small subset, to /tmp by default")
@@ -436,7 +443,8 @@ def main(argv=None) -> None:
     random_cases = pairs(args.random) if args.random else RANDOM
     grid_cases = pairs(args.grid) if args.grid else GRID
     budgets, missions = BUDGETS, pairs(args.missions)
-    jam = [int(x) for x in args.jam.split(",") if x]
+    jam = [(int(x.split(":")[0]), int(x.split(":")[1]) if ":" in x else 0)
+           for x in args.jam.split(",") if x]
     limit, repeats = args.milp_time_limit, args.repeats
     out = Path(args.out)
     if args.quick:

@@ -126,9 +126,9 @@ class TMS:
         (off) in both. Measured on the physically driven 30-AGV jam (``python -m
         benchmarks.order_loop``, 2026-12-18): without it the search flips 300–800 zone
         orders over 10–18 ticks, half to all of them back to the order of two changes
-        before, for 0.02–0.2 s of mean travel time each; 1 s cuts the flips by 40–85 % but
-        not the mission time (122.4–128.3 s in five runs against 119.9–127.8 s without),
-        so it stays off.
+        before, for 0.02–0.2 s of mean travel time each; 0.5–1.5 s cut the flips by 30–85 %
+        but not the mission time (122.4–128.3 s in six runs against 119.9–127.8 s in nine
+        without), so it stays off.
     clearance_time_s
         Least time between one vehicle leaving a zone and the next entering it, in every
         tick's problem (0: the paper's). The VDA 5050 master control plans with 2 s, its
