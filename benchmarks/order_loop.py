@@ -2,12 +2,17 @@
 
 A diagnosis of the 30-AGV jam (``warehouse_jam``) and pallet missions driven by the default
 TMS with and without the order improvement (``order_budget_s`` ``"auto"`` / ``0``), with
-physical or ideal execution. Per run it prints the mission time (the last arrival), the mean
-arrival, the tick times, and per tick: the *order churn* (zones known to the previous plan
-whose first vehicle changed), what the order search returned, the vehicles' lag behind the
-previous plan (planned minus driven position, and the lag in time ``t − τ``), and the
-planned arrivals against the driven ones (the last arrival the plan of a tick promises, and
-how far reality ends up from it). ``--csv`` writes the per-tick rows.
+physical or ideal execution (``--execution``), for the hysteresis values ``--holds``
+(``TMS(order_hold_s=)``) and the jam's ``--shift``. Per run it prints the mission time, the
+last vehicle's first step at its goal (``last_reached_s``: also when the run ends without a
+mission time), the mean arrival, the tick times, the stops and standing time from the
+simulation's trace, and sums of the per-tick figures: the *order churn* (zones known to the
+previous plan whose first vehicle changed), the flips back to the order of two changes
+before, flips that make a vehicle yield a zone it can no longer stop before
+(``v² / 2 a_max`` beyond its entry), what the order search returned and the travel time it
+claimed to gain against the carried-over order, the vehicles' lag behind the previous plan
+(planned minus driven position; ``t − τ``), and the arrivals each tick's plan promises (last
+and mean). ``--csv`` writes the per-tick rows.
 
 All times are wall times on a shared 2-core machine: tick times are inflated by the load.
 """
@@ -212,7 +217,13 @@ def main(argv=None) -> None:
     )
     ap.add_argument("--kind", default="jam", choices=("jam", "mission"))
     ap.add_argument("--n", type=int, default=30)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0, help="missions: the tasks' seed")
+    ap.add_argument(
+        "--shift",
+        type=int,
+        default=None,
+        help="jam: vehicle i drives to aisle i + shift (default N // 2)",
+    )
     ap.add_argument("--budgets", default="0,auto", help="order_budget_s values, comma-separated")
     ap.add_argument("--execution", default="physical,ideal")
     ap.add_argument(
@@ -236,6 +247,7 @@ def main(argv=None) -> None:
                     execution == "ideal",
                     log=lambda m: print(m, flush=True),
                     hold=hold,
+                    shift=args.shift,
                 )
                 rows_out += [dict(execution=execution, budget=b, hold=h, **r) for r in rows]
     if args.csv:
