@@ -25,7 +25,7 @@ from ..plans import Plan
 from ..problem import Problem
 from ..schedule import Status
 from .horizon import Horizon, HorizonBuilder
-from .ordering import ORDER_RULES, BackgroundSearch, OrderCascade
+from .ordering import ORDER_RULES, BackgroundSearch, OrderCascade, executed_order, switch_pays
 from .state import ActivePlan, TickRecord, VehicleState
 from .zones import zone_table
 
@@ -35,11 +35,11 @@ __all__ = ["PIPELINES", "TMS"]
 PIPELINES = {
     # the paper's pair: lp without kinematic rows, the paper's smoother
     "paper": {"formulation": "lp", "smoother": "paper", "kinematic": False,
-              "continuation": False, "order_budget_share": 0.15},
+              "continuation": False, "order_budget_share": 0.15, "order_hold_s": 0.0},
     # plans within a_max/j_max: lp with kinematic rows, the spline, the continuation, no
     # order improvement (measured: it costs ticks within the limits, see TMS.drivable)
     "drivable": {"formulation": "lp", "smoother": "spline", "kinematic": True,
-                 "continuation": True, "order_budget_share": 0.0},
+                 "continuation": True, "order_budget_share": 0.0, "order_hold_s": 0.0},
 }
 
 
@@ -122,6 +122,17 @@ class TMS:
         ``max_evaluations``, not cut short by the period); ``0`` turns the
         improvement off (the cascade's first feasible order, as before issue 22). A budget
         is also cut to what is left of the period (see :meth:`plan`).
+    order_hold_s
+        Hysteresis of the order improvement: the improved order replaces the carried-over
+        one only if it saves at least this much total travel time per vehicle whose
+        crossing order it reverses on a zone of the executed plan
+        (:func:`~traffic_opt.tms.ordering.switch_pays`). ``"auto"`` is the pipeline's, 0
+        (off) in both. Measured on the physically driven 30-AGV jam (``python -m
+        benchmarks.order_loop``, 2026-12-18): without it the search flips 300–800 zone
+        orders over 10–18 ticks, half to all of them back to the order of two changes
+        before, for 0.02–0.2 s of mean travel time each; 0.5–1.5 s cut the flips by 30–85 %
+        but not the mission time (122.4–128.3 s in six runs against 119.9–127.8 s in nine
+        without), so it stays off.
     clearance_time_s
         Least time between one vehicle leaving a zone and the next entering it, in every
         tick's problem (0: the paper's). The VDA 5050 master control plans with 2 s, its
@@ -156,7 +167,7 @@ class TMS:
                  plane_check: bool = True, coordinate: bool = True,
                  continuation: bool | None = None, continuation_weight: float = 1e-3,
                  commit_s: float = 0.0, order_budget_s: float | str | None = "auto",
-                 clearance_time_s: float = 0.0):
+                 order_hold_s: float | str = "auto", clearance_time_s: float = 0.0):
         rm = getattr(roadmap, "roadmap", roadmap)
         if not isinstance(rm, Roadmap):
             raise ProblemError(f"expected a Roadmap, got {type(roadmap).__name__}", "roadmap")
@@ -211,6 +222,13 @@ class TMS:
             raise ProblemError(f"must be 'auto', None or finite and >= 0, got "
                                f"{order_budget_s!r}", "order_budget_s")
         self.order_budget_s = order_budget_s
+        if order_hold_s == "auto":
+            order_hold_s = chosen["order_hold_s"]
+        elif not (isinstance(order_hold_s, (int, float)) and math.isfinite(order_hold_s)
+                  and order_hold_s >= 0):
+            raise ProblemError(f"must be 'auto' or finite and >= 0, got {order_hold_s!r}",
+                               "order_hold_s")
+        self.order_hold_s = float(order_hold_s)
         if not (isinstance(clearance_time_s, (int, float)) and math.isfinite(clearance_time_s)
                 and clearance_time_s >= 0):
             raise ProblemError(f"must be finite and >= 0, got {clearance_time_s!r}",
@@ -420,6 +438,9 @@ class TMS:
             found = self._search.take_order()  # a background MILP's, see below
             if found is not None:
                 previous = {**(previous or {}), **found}
+            executed = (executed_order(problem, keys, self.active.order)
+                        if improver is not None and self.active is not None
+                        else np.full(problem.n_conflicts, -1))
             orders = cascade.candidates(problem, keys, previous,
                                         held_first=improver is not None or found is not None)
         else:
@@ -434,7 +455,10 @@ class TMS:
                     better = improver.solve(problem, warm_start=schedule, reference=ref)
                     if better.status == Status.OPTIMAL and better.ok:
                         same = np.array_equal(better.order_first, schedule.order_first)
-                        tries = [better] if same else [better, schedule]
+                        if same:
+                            tries = [better]
+                        elif switch_pays(schedule, better, executed, self.order_hold_s):
+                            tries = [better, schedule]
                 for s in tries:
                     try:
                         return api.smooth(s, self.smoother, **self.smoother_options)
