@@ -392,6 +392,12 @@ class Simulation:
         changed = [] if self._fixed else self._assign(t)
         states = []
         for a in self.agvs:
+            if a.itin is not None and a.itin.arrived(a.s):
+                # the TMS leaves a vehicle this close to its end out of its ticks: it would
+                # never be stepped again, so it arrives now (a physical vehicle at rest may
+                # stop a micrometre short of its plan's end)
+                a.s = a.itin.length_m
+                self._events(a, t, at_end=True)
             if a.itin is None:
                 continue
             states.append(VehicleState(a.id, a.itin, a.s, a.v, a.a, self._dwell_left(a, t)))
@@ -495,7 +501,7 @@ class Simulation:
                          max(lag, 0.0))
         self._max_lag = max(self._max_lag, lag)
 
-    def _events(self, a: _Agv, t: float) -> None:
+    def _events(self, a: _Agv, t: float, at_end: bool = False) -> None:
         it = a.itin
         starts = it.dwell_start_m
         for j in range(starts.size):
@@ -512,7 +518,8 @@ class Simulation:
                     self._rec[a.task]["done_s"] = t
                     self.events.append((t, a.id, "done", a.task))
                     a.task, a.mode, a.pick, a.drop = None, "returning", -1, -1
-        if a.s >= it.length_m - 1e-6 and a.tau >= self.tms.active.plan.trajectories[a.pidx].t_end:
+        if at_end or (it.arrived(a.s) and
+                      a.tau >= self.tms.active.plan.trajectories[a.pidx].t_end):
             a.park_xy = it.point(it.length_m)
             a.itin, a.mode, a.pidx, a.v, a.a = None, "home", -1, 0.0, 0.0
             a.dwell_enter = {}

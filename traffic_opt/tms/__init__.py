@@ -80,11 +80,11 @@ Modules: :mod:`.itinerary` (:class:`Itinerary`), :mod:`.zones` (:func:`zone_tabl
 """
 
 from .horizon import zone_key
-from .itinerary import Itinerary
+from .itinerary import ARRIVED_M, Itinerary
 from .manager import PIPELINES, TMS
 from .ordering import fcfs_order
 from .state import ActivePlan, TickRecord, VehicleState
 from .zones import zone_table
 
-__all__ = ["PIPELINES", "TMS", "ActivePlan", "Itinerary", "TickRecord", "VehicleState",
+__all__ = ["ARRIVED_M", "PIPELINES", "TMS", "ActivePlan", "Itinerary", "TickRecord", "VehicleState",
            "fcfs_order", "zone_key", "zone_table"]

@@ -13,9 +13,11 @@ from ..errors import ProblemError
 from ..geometry.routing import SegmentedPath
 from ..kinematics import mean_reachable_speed
 
-__all__ = ["Itinerary", "readonly"]
+__all__ = ["ARRIVED_M", "Itinerary", "readonly"]
 
 _EPS_M = 1e-9
+#: A vehicle this close to its itinerary's end is there (:meth:`Itinerary.arrived`).
+ARRIVED_M = 1e-6
 
 
 def readonly(a) -> np.ndarray:
@@ -95,6 +97,11 @@ class Itinerary:
     @property
     def length_m(self) -> float:
         return float(self.leg_start_m[-1])
+
+    def arrived(self, s_m: float) -> bool:
+        """Whether a vehicle at ``s_m`` is at the end (within :data:`ARRIVED_M`): the TMS
+        leaves it out of its ticks, and a simulation counts it as arrived."""
+        return s_m >= self.length_m - ARRIVED_M
 
     @cached_property
     def key(self) -> bytes:

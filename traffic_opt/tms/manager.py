@@ -306,7 +306,7 @@ class TMS:
         """
         t_start = time.perf_counter()
         self._last_tick_s = t_s
-        states = [st for st in states if st.s_m < st.itinerary.length_m - 1e-6]
+        states = [st for st in states if not st.itinerary.arrived(st.s_m)]
         if not states:
             self.active = None
             rec = TickRecord(t_s, True, 0, 0, 0.0, 0.0, 0.0, 0.0,
