@@ -86,22 +86,25 @@ def run(formulation: str, smoother: str, n_agvs: int, t_max_s: float, plane_chec
     return res, ticks
 
 
-def mission(n_agvs: int, pallets: int = 10, seed: int = 0, ideal: bool = False) -> None:
+def mission(n_agvs: int, pallets: int = 10, seed: int = 0, ideal: bool = False,
+            gate_brake_mps2: float | None = None) -> None:
     """Default and drivable TMS on one pallet mission (no disturbances), physical vehicles
-    (or ``ideal``: every plan executed exactly)."""
+    (or ``ideal``: every plan executed exactly), their zone gates braking at
+    ``gate_brake_mps2`` (``None``: a_max)."""
     from traffic_opt.sim import make_tasks, mission_layout
 
     layout = mission_layout(n_agvs, n_aisles=10, n_loading_gates=4)
     tasks = make_tasks(layout, pallets, seed=seed)
     execution = "ideal execution" if ideal else "physical vehicles"
+    gates = "" if ideal else f", gate braking {gate_brake_mps2 or 'a_max'}"
     print(f"pallet mission: {n_agvs} AGVs, {pallets} pallets, seed {seed}, no disturbances, "
-          f"{execution}")
+          f"{execution}{gates}")
     print(MISSION_HEADER)
     for name, tms in (("default", TMS(layout.roadmap)),
                       ("drivable", TMS.drivable(layout.roadmap))):
         res = Simulation(layout, tasks, n_agvs, tms=tms,
-                         config=SimConfig(t_max_s=3600.0, record_every_s=None,
-                                          ideal=ideal)).run()
+                         config=SimConfig(t_max_s=3600.0, record_every_s=None, ideal=ideal,
+                                          gate_brake_mps2=gate_brake_mps2)).run()
         print(mission_line(name, res))
 
 
@@ -137,13 +140,16 @@ def main(argv=None) -> None:
     ap.add_argument("--ideal", action="store_true",
                     help="execute every plan exactly (the paper's simulation); default: "
                          "physical vehicles within a_max/j_max")
+    ap.add_argument("--gate-brake", type=float, default=None, metavar="A",
+                    help="--mission, physical: the deceleration the vehicles keep for their "
+                         "zone gates, in [a_max, a_brake] (default a_max)")
     ap.add_argument("--pipeline", choices=("both", "paper", "drivable"), default="both",
                     help="jam only: the paper's pair (lp + paper), the drivable pipeline, or "
                          "both and their tick-time ratios (default)")
     args = ap.parse_args(argv)
     print(machine())
     if args.mission is not None:
-        mission(args.mission, ideal=args.ideal)
+        mission(args.mission, ideal=args.ideal, gate_brake_mps2=args.gate_brake)
         return
     print(f"closed loop on warehouse_jam({args.agvs}), smoother {args.smoother!r}, period 1 s, "
           f"disturbances {args.disturbances:g} per vehicle and minute, "

@@ -9,13 +9,26 @@ Under a constant acceleration ``a`` from speed ``v0``, the speed after a distanc
 cannot drive a segment ``[d0, d1]`` faster than about the mean of the reachable speeds at its
 two ends (:func:`mean_reachable_speed`): the caps the TMS puts on Step 1 before the limits
 are known to the LP.
+
+The time-optimal jerk-limited stop (:func:`stop_profile`, :func:`stopping_distance`): from
+speed ``v ≥ 0`` and acceleration ``a``, jerk ``−j`` down to ``−A`` (``A = max(a_lim, −a)``,
+reached only when the speed allows), hold, then ``+j`` up to ``a = 0`` exactly at ``v = 0``.
+It is the one stop the simulation's physical vehicles keep in reserve (their safe set) and
+the one the TMS's commit rule assumes (a vehicle that cannot stop before a zone goes first),
+so that both sides agree to the bit on who can still stop.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["mean_reachable_speed", "min_travel_time", "reachable_speed"]
+__all__ = [
+    "mean_reachable_speed",
+    "min_travel_time",
+    "reachable_speed",
+    "stop_profile",
+    "stopping_distance",
+]
 
 
 def reachable_speed(v0_mps, a_mps2, distance_m) -> np.ndarray:
@@ -87,3 +100,79 @@ def min_travel_time(
         t_ramp.flat[k] = t
     t_jerk = np.where(d <= s1, t_ramp, t_late)
     return np.where(use, np.maximum(t_acc, t_jerk), t_acc)
+
+
+def _stop_phases(v, a, a_lim, j_max):
+    """Phase durations and acceleration of the stop (see :func:`stop_profile`); arrays of
+    the broadcast shape of ``v`` and ``a``."""
+    J = j_max
+    A = np.maximum(a_lim, -a)
+    reach = J * v + 0.5 * a * a
+    bad = (a < 0) & (v < a * a / (2 * J) - 1e-12)
+    a1 = np.maximum(-A, -np.sqrt(np.maximum(reach, 0.0)))
+    a1 = np.minimum(a1, np.minimum(a, 0.0))
+    t1 = (a - a1) / J
+    dv1 = (a * a - a1 * a1) / (2 * J)
+    dv3 = -a1 * a1 / (2 * J)
+    t2 = np.where(a1 <= -A + 1e-15, np.maximum(v + dv1 + dv3, 0.0) / np.maximum(A, 1e-15), 0.0)
+    t3 = -a1 / J
+    # states at the phase ends
+    s1 = v * t1 + a * t1**2 / 2 - J * t1**3 / 6
+    v1 = v + dv1
+    s2 = s1 + v1 * t2 + a1 * t2**2 / 2
+    v2 = v1 + a1 * t2
+    s3 = s2 + v2 * t3 + a1 * t3**2 / 2 + J * t3**3 / 6
+    return bad, a1, t1, t2, t3, s1, v1, s2, v2, s3
+
+
+def stopping_distance(v_mps, a_mps2, a_lim_mps2, j_max_mps3=None) -> np.ndarray:
+    """Distance of the time-optimal jerk-limited stop from speed ``v`` and acceleration ``a``.
+
+    The end position of :func:`stop_profile` (the same formulas). Without a jerk limit
+    (``None``) the deceleration is reached at once: ``v² / 2A``, ``A = max(a_lim, −a)``. A
+    state that cannot stop without ``v < 0`` (``a < 0`` and ``v < a²/2j``) is as good as
+    stopped: 0.
+    """
+    v = np.maximum(np.asarray(v_mps, dtype=float), 0.0)
+    a = np.asarray(a_mps2, dtype=float)
+    if j_max_mps3 is None:
+        return v * v / (2.0 * np.maximum(a_lim_mps2, -a))
+    bad, *_, s3 = _stop_phases(v, a, a_lim_mps2, float(j_max_mps3))
+    return np.where(bad, 0.0, s3)
+
+
+def stop_profile(v, a, a_lim, j_max, h):
+    """Displacement, speed and acceleration of the time-optimal jerk-limited stop.
+
+    From speed ``v ≥ 0`` and acceleration ``a`` (arrays of one shape), jerk ``−j_max`` down to
+    ``−A`` (``A = max(a_lim, −a)``, reached only when needed), hold, then ``+j_max`` to
+    ``a = 0`` exactly when ``v = 0``; at rest afterwards. ``h`` (shape ``(K,)``) are the times
+    after now. Returns three arrays of shape ``v.shape + (K,)`` and the stop durations. A
+    state that cannot stop without ``v < 0`` (``a < 0`` and ``v < a²/2j``) gets ``nan``.
+    """
+    v = np.asarray(v, dtype=float)[..., None]
+    a = np.asarray(a, dtype=float)[..., None]
+    h = np.asarray(h, dtype=float)
+    J = j_max
+    bad, a1, t1, t2, t3, s1, v1, s2, v2, s3 = _stop_phases(v, a, a_lim, J)
+    T1, T2, T3 = t1, t1 + t2, t1 + t2 + t3
+    u1 = np.minimum(h, T1)
+    sp = v * u1 + a * u1**2 / 2 - J * u1**3 / 6
+    vp = v + a * u1 - J * u1**2 / 2
+    ap = a - J * u1
+    u2 = np.clip(h - T1, 0.0, t2)
+    on2 = h > T1
+    sp = np.where(on2, s1 + v1 * u2 + a1 * u2**2 / 2, sp)
+    vp = np.where(on2, v1 + a1 * u2, vp)
+    ap = np.where(on2, a1, ap)
+    u3 = np.clip(h - T2, 0.0, t3)
+    on3 = h > T2
+    sp = np.where(on3, s2 + v2 * u3 + a1 * u3**2 / 2 + J * u3**3 / 6, sp)
+    vp = np.where(on3, v2 + a1 * u3 + J * u3**2 / 2, vp)
+    ap = np.where(on3, a1 + J * u3, ap)
+    done = h >= T3
+    sp = np.where(done, s3, sp)
+    vp = np.where(done, 0.0, vp)
+    ap = np.where(done, 0.0, ap)
+    sp, vp, ap = (np.where(bad, np.nan, x) for x in (sp, vp, ap))
+    return sp, vp, ap, np.where(bad[..., 0], np.nan, T3[..., 0])

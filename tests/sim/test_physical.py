@@ -128,10 +128,31 @@ def disturbance_sets(draw):
     return Disturbances(tuple(events))
 
 
-def check_run(rm, its, dist, smoother):
+@st.composite
+def sudden_stops(draw):
+    """B, which crosses first undisturbed (inside 6.5–9.4 s), stops dead (rate 0 within
+    0.1–1 s) somewhere around its crossing, while A approaches with little slack."""
+    return Disturbances(
+        (
+            Disturbance(
+                "B",
+                draw(st.floats(5.5, 9.5)),
+                draw(st.floats(1.0, 10.0)),
+                0.0,
+                draw(st.floats(0.1, 1.0)),
+            ),
+        )
+    )
+
+
+def check_run(rm, its, dist, smoother, zone=None):
     r = _run(rm, its, TMS(rm, smoother=smoother), disturbances=dist)
     assert r.completed
     assert not r.monitor.collisions
+    if zone is not None:  # exclusive occupancy, from positions alone
+        occ = zone_occupancy(r, its, zone)
+        first, second = sorted(occ.values())
+        assert first[1] < second[0]
     pos = _positions(r)
     assert pos.a.abs().max() <= A_BRAKE + 1e-9
     assert pos.j.abs().max() <= J_MAX + 1e-9
@@ -160,3 +181,26 @@ def test_properties_over_random_disturbances(crossing, dist, smoother):
 def test_properties_over_many_random_disturbances(crossing, dist, smoother):
     rm, its = crossing
     check_run(rm, its, dist, smoother)
+
+
+@pytest.fixture(scope="module")
+def crossing_zone(crossing):
+    rm, its = crossing
+    return zone_table([its["A"], its["B"]], rm, TMS(rm).proximity)[0]
+
+
+@settings(max_examples=2, deadline=None)
+@given(sudden_stops(), st.sampled_from(["paper", "none"]))
+def test_properties_over_sudden_stops_of_the_first_vehicle(crossing, crossing_zone, dist,
+                                                          smoother):
+    rm, its = crossing
+    check_run(rm, its, dist, smoother, crossing_zone)
+
+
+@pytest.mark.slow
+@settings(max_examples=40, deadline=None)
+@given(sudden_stops(), st.sampled_from(["paper", "none"]))
+def test_properties_over_many_sudden_stops_of_the_first_vehicle(crossing, crossing_zone, dist,
+                                                               smoother):
+    rm, its = crossing
+    check_run(rm, its, dist, smoother, crossing_zone)

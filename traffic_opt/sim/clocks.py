@@ -1,11 +1,14 @@
-"""The plan clocks under the local controllers' zone-sequencing limits (see
-:mod:`traffic_opt.sim.simulation` for the argument), and a roadmap helper of the loop."""
+"""The plan clocks under the local controllers' zone-sequencing limits, the zone gates of
+the physical vehicles (see :mod:`traffic_opt.sim.simulation` for the argument), and a
+roadmap helper of the loop."""
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["advance_clocks", "place_of"]
+from ..tms import GATE_MARGIN_M
+
+__all__ = ["advance_clocks", "gates_of", "place_of"]
 
 
 def place_of(roadmap, node: str) -> str:
@@ -45,3 +48,16 @@ def advance_clocks(tau, free, dt, prec, exit_first, entry_second, gain):
             break
         out = new
     return np.maximum(out, tau)
+
+
+def gates_of(active) -> tuple:
+    """The active plan's gates: per zone-sequencing row the first vehicle, the second, the
+    first's exit time ``X_a`` and the second's gate, :data:`~traffic_opt.tms.GATE_MARGIN_M`
+    before its entry ``s0_b + s_b(E_b)``."""
+    if active is None or active.precedence.size == 0:
+        return np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.zeros(0), np.zeros(0)
+    first, second = active.precedence[:, 0], active.precedence[:, 1]
+    trajs = active.plan.trajectories
+    where = np.array([float(active.s0_m[g] + trajs[g](e)) for g, e in
+                      zip(second.tolist(), active.entry_second_s.tolist())]) - GATE_MARGIN_M
+    return first, second, np.asarray(active.exit_first_s), where

@@ -33,23 +33,75 @@ and ``j_max`` (or :attr:`SimConfig.vehicle`): it stays on its plan's ``s(τ)`` c
 slowing its clock before a braking demand it cannot meet. A plan that asks for more makes it
 *lag* (``t − τ > 0``); the next tick plans from its physical ``s``, ``v`` and ``a``. The clocks
 above are its target: a disturbance or a hold gives a target clock, which the vehicle keeps
-when it can (a disturbance is an emergency: it may brake at up to ``a_brake``). A plan within
+when it can (a disturbance is an emergency: it may brake at up to ``a_brake``); its gates
+(below) it keeps always. A plan within
 the limits is driven exactly, as by the ideal vehicles of ``SimConfig(ideal=True)``, which
 sit at ``s_i(τ_i)`` of their clocks whatever the plan asks.
 
-Why lag alone cannot break exclusive occupancy: every rule above is written in plan time,
-and a physical vehicle is at ``s_b(τ_b)`` of its plan like an ideal one, only with a slower
-clock. ``b`` is in the zone only once ``τ_b ≥ E_b``, and a kept hold means ``τ_b ≤ τ_a + E_b
-− X_a`` while ``τ_a < X_a``, so ``b`` enters only after ``a``'s clock has passed ``X_a``, i.e.
-after ``a`` has left, however far either lags behind real time. Lag delays a vehicle's
-clock, it never moves a vehicle off its plan's path or ahead of its clock.
+With ideal vehicles the holds alone keep occupancy exclusive: every rule above is written in
+plan time, a vehicle is at ``s_b(τ_b)`` of its plan, ``b`` is in the zone only once ``τ_b ≥
+E_b``, and a kept hold means ``τ_b ≤ τ_a + E_b − X_a`` while ``τ_a < X_a``. But a physical
+vehicle keeps a hold's clock only as far as it can brake, so a hold that starts to bind while
+``b`` is fast (``a`` stopped by a disturbance, or lagging behind a plan it cannot drive) could
+be overrun. Physical vehicles therefore also keep *gates*.
 
-What is *not* guaranteed: an ideal vehicle keeps every hold at once (its clock can stop
-instantly); a physical one keeps the hold's clock only as far as it can brake within its
-limits. A hold that starts to bind while ``b`` is fast (``a`` disturbed, or lagging behind a
-plan it cannot drive) can therefore be overrun, and then only the monitor tells. Measured so
-far, no run showed a collision (``tests/sim/test_physical.py``, the hypothesis property over
-random disturbances, the benchmark missions), but that is a measurement, not a proof.
+Gates and the commit rule: exclusive occupancy whatever the lag
+---------------------------------------------------------------
+For every row (``a`` first, ``b`` second) of the active plan's zone sequencing, ``b``'s *gate*
+is the point :data:`~traffic_opt.tms.GATE_MARGIN_M` (1 mm) before its entry ``s0_b +
+s_b(E_b)``. It is *closed* while ``a``'s plan clock has not passed ``X_a`` and opens for good
+when it has (clocks never go back; ``a``, on its curve, is then at or past its exit). Each
+step every physical vehicle gets its closed gates
+(:meth:`~traffic_opt.sim.vehicle.PhysicalVehicle.set_gates`), waits without an end of their
+own in its safe set: it keeps a jerk-limited stop at the gate braking ``a_g``
+(:attr:`SimConfig.gate_brake_mps2`, default ``a_max``) that ends before every closed gate
+ahead. At a tick the TMS's *commit rule* (:class:`~traffic_opt.tms.horizon.HorizonBuilder`)
+makes a vehicle that cannot stop before a zone's gate (the same
+:func:`~traffic_opt.kinematics.stopping_distance`, at the TMS's ``brake_mps2``, default
+``a_max``, from the physical ``v``, ``a``) count as inside: it goes first.
+
+*Invariant.* While a plan is active, for every row (``a``, ``b``) whose gate is closed, ``b``
+can stop before its gate: ``s_b + d(v_b, a_b; a_g, j_max) ≤ gate_b``. Then ``b`` is before
+its zone until ``a`` has left, and ``a``, first, is past the zone before ``b`` enters: the two
+are never in the zone together, whatever either lags. Outside zones paths keep the clearance
+(zones are conservative), so no collision is possible.
+
+*Base (a tick that installs a plan).* A row with ``b`` second has ``b`` neither inside nor
+committed (else the rule had made it first), so ``d(v_b, a_b; brake) ≤ gate_b − s_b`` (the
+TMS tests with 1e-9 m to spare, the vehicle allows 1e-9 m) and ``d`` at ``a_g ≥ brake`` is no
+longer: ``b`` is gate-safe. The exception is a pair that is *both* inside or committed,
+ordered by the previous plan (else the one closer to leaving). For a zone the previous plan
+already had, that pair cannot arise from a state where the invariant held: its second was
+gate-safe (not committed), and once its first had left the zone is dropped. It can arise for
+a zone new to this plan between two moving vehicles (a vehicle that gets a new itinerary
+while moving, e.g. a returning one given a task), and then the second may be unable to keep
+its gate: it brakes as hard as it may, and only the monitor tells. Vehicles join a plan at
+rest at a home (stopping distance 0).
+
+*Between ticks (a step).* Closed gates only open during a plan, and opening one removes a
+constraint. A gate-safe vehicle stays gate-safe over a step: it drives the plan itself only
+when the plan's state at the end of the step is gate-safe, another candidate motion only
+when its end state is (both are monotone in ``s``, so the step never passes the gate), and
+otherwise takes the stop at ``max(a_lim, a_g)`` whose tail is the same stop, ending at the
+same point or earlier (the step's final snap moves a vehicle at rest at most onto a gate).
+
+*Disturbances.* They lower a vehicle's target clock and allow braking at ``a_brake ≥ a_g``;
+neither loosens a gate, and a disturbed first vehicle only keeps its gates closed longer.
+
+*A failed tick* keeps the previous plan with its clocks, vehicles and gates: the step
+argument goes on unchanged (the new assignments of that tick are undone).
+
+*Assumptions.* The vehicles' ``a_max``/``j_max`` are the TMS's (:attr:`SimConfig.vehicle`
+defaults to them) or better, and ``a_g ≥`` the TMS's ``brake_mps2``. A vehicle whose limits are
+worse than the TMS assumes may be judged able to stop when it is not: it then brakes as hard
+as it may and can overrun its gate (the monitor reports any collision). The guarantee is at
+the simulation's steps (``dt``) and the stop's samples, within the tolerances above.
+
+The gate braking: ``a_max`` (the default) against ``a_brake`` = 2.5 m/s²: with ``j_max`` = 2
+m/s³ the jerk limit caps a stop from 1.5 m/s at 1.73 m/s² anyway, 1.30 m instead of 1.50 m,
+so ``a_brake`` buys about 0.13 s per approach at the price of emergency stops in ordinary
+traffic (``benchmarks/README.md`` has the mission times of both). The holds above stay: they
+make ``b`` slow down smoothly, in time, when they can; the gates are what safety rests on.
 
 The safety monitor (:mod:`~traffic_opt.sim.monitor`) checks all of this independently, from the
 vehicles' positions alone.
@@ -66,7 +118,7 @@ import numpy as np
 from ..errors import ProblemError
 from ..tms import TMS, Itinerary, VehicleState
 from .checks import check_config, check_gate_spacing, check_period
-from .clocks import advance_clocks, place_of
+from .clocks import advance_clocks, gates_of, place_of
 from .disturbances import Disturbances
 from .monitor import SafetyMonitor
 from .outputs import csv_number
@@ -106,6 +158,10 @@ class SimConfig:
     vehicle
         The vehicles' :class:`~traffic_opt.sim.vehicle.VehicleLimits` (default: the TMS's
         ``a_max``/``j_max``, or 1 m/s² and 2 m/s³ when it has none, and ``a_brake`` 2.5 m/s²).
+    gate_brake_mps2
+        The deceleration the physical vehicles keep in reserve for their zone gates (see the
+        module notes), in ``[a_max, a_brake]``; ``None`` (default): ``a_max``. Give the TMS
+        no weaker ``brake_mps2`` (its default, ``a_max``, is never weaker).
     """
 
     dt_s: float = 0.1
@@ -118,11 +174,17 @@ class SimConfig:
     trace: bool = False
     ideal: bool = False
     vehicle: VehicleLimits | None = None
+    gate_brake_mps2: float | None = None
 
     def __post_init__(self):
         check_config(self)
         if self.vehicle is not None and not isinstance(self.vehicle, VehicleLimits):
             raise ProblemError(f"expected VehicleLimits or None, got {self.vehicle!r}", "vehicle")
+        g = self.gate_brake_mps2
+        if g is not None and (isinstance(g, bool) or not isinstance(g, (int, float))
+                              or not (math.isfinite(g) and g > 0)):
+            raise ProblemError(f"expected None or a finite number > 0, got {g!r}",
+                               "gate_brake_mps2")
 
 
 class _Agv:
@@ -263,6 +325,7 @@ class Simulation:
         self._peaks = np.full(4, -np.inf)  # planned |a|, |j|; driven |a|, |j|
         self._counts = np.zeros(4)  # vehicle-steps in a plan, |a| over, |j| over, sum of lag
         self._max_lag = 0.0
+        self._gates = gates_of(None)
         tms = self.tms
         self._limits = cfg.vehicle or VehicleLimits(tms.a_max_mps2 or 1.0, tms.j_max_mps3 or 2.0)
         bar = None
@@ -404,9 +467,11 @@ class Simulation:
                 a.tau = t
                 if a.pidx >= 0 and not self.config.ideal:
                     a.phys = PhysicalVehicle(self._limits, s_m=a.s, v_mps=max(a.v, 0.0),
-                                             a_mps2=a.a, t_s=t)
+                                             a_mps2=a.a, t_s=t,
+                                             gate_brake_mps2=self.config.gate_brake_mps2)
                     a.phys.set_plan(active.plan.trajectories[a.pidx],
                                     s0_m=float(active.s0_m[a.pidx]), tau_s=t)
+            self._gates = gates_of(active)
             if active is not None and (self._busiest is None or active.plan.problem.n_conflicts
                                        > self._busiest.n_conflicts):
                 self._busiest = active.plan.problem
@@ -456,6 +521,12 @@ class Simulation:
         tau_new = advance_clocks(tau, free, dt, prec, active.exit_first_s,
                                  active.entry_second_s, self.config.coupling_gain_1ps)
         lim = self._limits
+        if not self.config.ideal and self.config.hold:
+            # the gates: b's zone entry stays closed while a's clock has not passed X_a
+            first, second, exit_s, where = self._gates
+            closed = tau[first] < exit_s
+            for a in planned:
+                a.phys.set_gates(where[closed & (second == a.pidx)])
         for a in planned:
             i = a.pidx
             if not self.config.ideal:

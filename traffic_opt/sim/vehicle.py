@@ -15,9 +15,10 @@ passes ``s``, plus a stop at every *wait* of the plan (a piece at rest, a knot w
 rest for an instant, its end) until the plan clock has passed it. A state ``(s, v, a)`` is
 *safe* when the time-optimal jerk-limited stop from it (jerk ``−j_max`` down to ``−a_max``,
 hold, ``+j_max`` up to ``a = 0`` exactly at ``v = 0``; :func:`stop_profile`) keeps
-``v ≤ V(s)`` at every sample (``dt/4``) and ends before the next unfinished wait. Both are
-functions of ``s`` alone and the tail of a stop is the stop from that point, so a safe
-state stays safe by taking the stop's next step. Each step the vehicle tries, in this order,
+``v ≤ V(s)`` at every sample (``dt/4``) and ends before the next unfinished wait (and the
+next closed gate, below). All are functions of ``s`` alone and the tail of a stop is the
+stop from that point, so a safe state stays safe by taking the stop's next step. Each step
+the vehicle tries, in this order,
 
 1. *the plan itself*, when the vehicle is on it (``v``, ``a`` equal to the plan's within
    1e-6), the plan is within ``a_max``/``j_max`` on the pieces of the step (exact peaks,
@@ -32,7 +33,8 @@ state stays safe by taking the stop's next step. Each step the vehicle tries, in
    a braking demand it could not meet.
 
 Guarantees (at the samples, every ``dt/4``): ``|j| ≤ j_max``, ``|a| ≤ a_max`` (``a_brake``
-when the caller declares an emergency), ``v ≥ 0``, ``s`` non-decreasing, never ahead of the
+when the caller declares an emergency, ``a_g`` when a gate needs it), ``v ≥ 0``, never past a
+closed gate from a gate-safe state, ``s`` non-decreasing, never ahead of the
 plan (``s ≤ s0 + s_p(t)`` when the clocks started together), on its curve (``s = s0 +
 s_p(τ)``, to the root finder's 1e-13 s). ``V`` is tabulated on a grid of ``dt/8`` of plan
 time (the larger speed of the two grid points around ``s``, so that a speed step sits on a
@@ -41,6 +43,15 @@ plan's speed tends to zero there and the last micrometres would take for ever.
 
 The plan clock after a step is the largest ``τ' ≤ τ + dt`` with ``s_p(τ') ≤ s`` (Brent's
 method on the piece), so the vehicle passes through the plan's waits at rate one.
+
+*Gates* (:meth:`PhysicalVehicle.set_gates`: the simulation's zone entries where the vehicle
+goes second) are waits that end only when the caller opens them. The safe set also asks that
+the stop at the gate braking ``a_g`` (``gate_brake_mps2``, default ``a_max``; its end is
+:func:`~traffic_opt.kinematics.stopping_distance`) ends before the first closed gate ahead
+of the vehicle now. Step 1 needs the plan's end state to pass that test, a candidate of step
+2 its end state; when none does and ``a_g`` exceeds the step's braking the candidates are
+rebuilt at ``a_g``; the stop is the last resort. So a *gate-safe* vehicle stays gate-safe
+whatever the plan or the outside demand asks: it never passes a closed gate.
 
 An outside demand (a disturbance, a local controller's hold) gives a *target clock*
 ``tau_target_s`` for the end of the step, assumed to advance at the same rate afterwards; the
@@ -58,6 +69,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..errors import ProblemError
+from ..kinematics import stop_profile, stopping_distance
 from ..polynomials import piece_range, poly_derivative
 from ..trajectory import Trajectory
 
@@ -67,6 +79,7 @@ _TOL = 1e-9
 _TARGETS = 13  # evenly spread target accelerations (plus fine ones, gentle jerks, the stop)
 _SUB = 4  # look-ahead samples per step
 _SNAP_M = 1e-4  # at rest this close to a wait or the end, the vehicle is there
+_REST_MPS = 1e-6  # slower than this (and |a| below 1e-6 m/s²): at rest
 
 
 @dataclass(frozen=True)
@@ -102,58 +115,6 @@ class VehicleLimits:
             )
 
 
-def stop_profile(v, a, a_lim, j_max, h):
-    """Displacement, speed and acceleration of the time-optimal jerk-limited stop.
-
-    From speed ``v ≥ 0`` and acceleration ``a`` (arrays of one shape), jerk ``−j_max`` down to
-    ``−A`` (``A = max(a_lim, −a)``, reached only when needed), hold, then ``+j_max`` to
-    ``a = 0`` exactly when ``v = 0``; at rest afterwards. ``h`` (shape ``(K,)``) are the times
-    after now. Returns three arrays of shape ``v.shape + (K,)`` and the stop durations. A
-    state that cannot stop without ``v < 0`` (``a < 0`` and ``v < a²/2j``) gets ``nan``.
-    """
-    v = np.asarray(v, dtype=float)[..., None]
-    a = np.asarray(a, dtype=float)[..., None]
-    h = np.asarray(h, dtype=float)
-    J = j_max
-    A = np.maximum(a_lim, -a)
-    reach = J * v + 0.5 * a * a
-    bad = (a < 0) & (v < a * a / (2 * J) - 1e-12)
-    a1 = np.maximum(-A, -np.sqrt(np.maximum(reach, 0.0)))
-    a1 = np.minimum(a1, np.minimum(a, 0.0))
-    t1 = (a - a1) / J
-    dv1 = (a * a - a1 * a1) / (2 * J)
-    dv3 = -a1 * a1 / (2 * J)
-    t2 = np.where(a1 <= -A + 1e-15, np.maximum(v + dv1 + dv3, 0.0) / np.maximum(A, 1e-15), 0.0)
-    t3 = -a1 / J
-    # states at the phase ends
-    s1 = v * t1 + a * t1**2 / 2 - J * t1**3 / 6
-    v1 = v + dv1
-    s2 = s1 + v1 * t2 + a1 * t2**2 / 2
-    v2 = v1 + a1 * t2
-    s3 = s2 + v2 * t3 + a1 * t3**2 / 2 + J * t3**3 / 6
-    T1, T2, T3 = t1, t1 + t2, t1 + t2 + t3
-    u1 = np.minimum(h, T1)
-    sp = v * u1 + a * u1**2 / 2 - J * u1**3 / 6
-    vp = v + a * u1 - J * u1**2 / 2
-    ap = a - J * u1
-    u2 = np.clip(h - T1, 0.0, t2)
-    on2 = h > T1
-    sp = np.where(on2, s1 + v1 * u2 + a1 * u2**2 / 2, sp)
-    vp = np.where(on2, v1 + a1 * u2, vp)
-    ap = np.where(on2, a1, ap)
-    u3 = np.clip(h - T2, 0.0, t3)
-    on3 = h > T2
-    sp = np.where(on3, s2 + v2 * u3 + a1 * u3**2 / 2 + J * u3**3 / 6, sp)
-    vp = np.where(on3, v2 + a1 * u3 + J * u3**2 / 2, vp)
-    ap = np.where(on3, a1 + J * u3, ap)
-    done = h >= T3
-    sp = np.where(done, s3, sp)
-    vp = np.where(done, 0.0, vp)
-    ap = np.where(done, 0.0, ap)
-    sp, vp, ap = (np.where(bad, np.nan, x) for x in (sp, vp, ap))
-    return sp, vp, ap, np.where(bad[..., 0], np.nan, T3[..., 0])
-
-
 def _segments_to_target(a, target, j_max, dt):
     """Jerk segments over ``dt``: ±j_max from ``a`` to ``target``, then hold."""
     t_ramp = np.minimum(np.abs(target - a) / j_max, dt)
@@ -181,6 +142,11 @@ class PhysicalVehicle:
         Initial physical state: arc position, speed (≥ 0) and acceleration.
     t_s
         Initial time.
+    gate_brake_mps2
+        The deceleration the vehicle keeps in reserve for its *gates* (:meth:`set_gates`);
+        ``None``: ``a_max`` (the default: a gate never needs an emergency stop). Larger (up
+        to ``a_brake``) lets it come closer to a gate at speed and brake harder, counted as
+        an emergency, when the gate is still closed.
 
     Attributes
     ----------
@@ -206,8 +172,16 @@ class PhysicalVehicle:
         v_mps: float = 0.0,
         a_mps2: float = 0.0,
         t_s: float = 0.0,
+        gate_brake_mps2: float | None = None,
     ):
         self.limits = limits if limits is not None else VehicleLimits()
+        lo, hi = self.limits.a_max_mps2, self.limits.a_brake_mps2
+        a_gate = lo if gate_brake_mps2 is None else gate_brake_mps2
+        if not (isinstance(a_gate, (int, float)) and lo <= a_gate <= hi):
+            msg = f"expected a number in [a_max, a_brake] = [{lo}, {hi}], got {a_gate!r}"
+            raise ProblemError(msg, "gate_brake_mps2")
+        self.gate_brake_mps2 = float(a_gate)
+        self._gates = np.empty(0)
         if not (math.isfinite(v_mps) and v_mps >= 0):
             raise ProblemError(f"expected a finite speed >= 0, got {v_mps!r}", "v_mps")
         self.t_s, self.s_m, self.v_mps, self.a_mps2 = (
@@ -278,6 +252,33 @@ class PhysicalVehicle:
         # the plan from piece k on is within the limits and ends at rest: a safe continuation
         tail = np.logical_and.accumulate(self._within[::-1])[::-1]
         self._safe_tail = tail & (abs(float(trajectory(trajectory.t_end, 1))) <= _TOL)
+
+    def set_gates(self, positions_m) -> None:
+        """The closed gates (global arc lengths): waits without an end of their own, which
+        the caller opens by leaving them out of the next call (see the module notes); a
+        gate behind the vehicle is ignored."""
+        g = np.asarray(positions_m, dtype=float).ravel()
+        self._gates = g[g >= self.s_m - 1e-9] if g.size else g
+
+    def _next_gate(self, s) -> np.ndarray:
+        """Position of the first closed gate at or ahead of each ``s`` (``inf``: none)."""
+        s = np.asarray(s, dtype=float)
+        if self._gates.size == 0:
+            return np.full(s.shape, np.inf)
+        g = self._gates
+        ahead = g[None, :] >= s.reshape(-1, 1) - 1e-9
+        return np.where(ahead, g[None, :], np.inf).min(axis=1).reshape(s.shape)
+
+    def _gate_ok(self, s, v, a) -> np.ndarray:
+        """Does the stop at ``gate_brake_mps2`` from each ``(s, v, a)`` (a state the vehicle
+        may reach from now) end before the first closed gate ahead of the vehicle *now*?
+        (Not the one ahead of ``s``: a motion that ends past a gate has run through it.)"""
+        s = np.asarray(s, dtype=float)
+        if self._gates.size == 0:
+            return np.ones(s.shape, dtype=bool)
+        d = stopping_distance(v, a, self.gate_brake_mps2, self.limits.j_max_mps3)
+        with np.errstate(invalid="ignore"):
+            return s + d <= self._next_gate(self.s_m) + 1e-9
 
     def _ceiling(self, tau):
         """``s0 + s_p(τ)`` (before and after the plan it stands)."""
@@ -362,20 +363,24 @@ class PhysicalVehicle:
             return
         a_lim = lim.a_brake_mps2 if emergency else lim.a_max_mps2
         rate = (target - tau) / dt
-        cand = self._candidates(dt, a_lim)
-        s_end, v_end, a_end = cand["end"]
         # the plan's ceiling at the end of the step (never crossed) and the demand's
         hard_end = self._ceiling(tau_full)
         soft_end = self._ceiling(target)
-        tau_new = self._clock_estimate(s_end, tau, tau_full)
-        hard = (s_end <= hard_end + 1e-6) & self._safe(
-            s_end, v_end, a_end, tau_new, dt, lim.a_max_mps2
-        )
-        hard &= self._inside(cand, tau, 1.0, dt)
+        for a_lim in dict.fromkeys((a_lim, max(a_lim, self.gate_brake_mps2))):  # noqa: B020
+            # the second pass: a closed gate that only the gate braking can still keep
+            cand = self._candidates(dt, a_lim)
+            s_end, v_end, a_end = cand["end"]
+            tau_new = self._clock_estimate(s_end, tau, tau_full)
+            hard = (s_end <= hard_end + 1e-6) & self._inside(cand, tau, 1.0, dt)
+            k = np.flatnonzero(hard)  # the look-ahead (the dear part) only where needed
+            hard[k] = self._safe(s_end[k], v_end[k], a_end[k], tau_new[k], dt, lim.a_max_mps2)
+            if hard.any():
+                break
         soft = hard
         if target < tau_full - 1e-12:
             soft = hard & (s_end <= soft_end + 1e-9) & self._inside(cand, tau, rate, dt)
-            soft &= self._safe(s_end, v_end, a_end, tau_new, dt, a_lim, target, rate)
+            k = np.flatnonzero(soft)
+            soft[k] = self._safe(s_end[k], v_end[k], a_end[k], tau_new[k], dt, a_lim, target, rate)
         if soft.any():
             k = int(np.flatnonzero(soft)[np.argmax(s_end[soft])])
         elif hard.any():  # cannot meet the demand: brake as hard as allowed
@@ -394,9 +399,11 @@ class PhysicalVehicle:
         k0, k1 = self._piece(tau), self._piece(tau_end - 1e-12)
         if tau < p.t_end and not self._within[k0 : k1 + 1].all():
             return False
+        s, v, a = (float(self._eval(tau_end, d)) for d in range(3))
+        if not self._gate_ok(self.s0_m + s, v, a):
+            return False  # the plan would run into a closed gate: not by the plan
         if tau_end >= p.t_end or self._safe_tail[k0]:
             return True
-        s, v, a = (float(self._eval(tau_end, d)) for d in range(3))
         return bool(
             self._safe(
                 np.array([self.s0_m + s]),
@@ -532,6 +539,7 @@ class PhysicalVehicle:
             if clock0 is None:
                 ok = np.all(vp <= self._speed_limit(pos, dt) + 1e-9, axis=1)
                 ok &= pos[:, -1] <= self._next_wait(s, np.asarray(tau_new)) + 1e-9
+                ok &= self._gate_ok(s, v, a)
             else:
                 clock0 = np.broadcast_to(np.asarray(clock0, dtype=float), s.shape)
                 ceil = self._ceiling(clock0[:, None] + rate * h[None, :])
@@ -555,7 +563,9 @@ class PhysicalVehicle:
         )
         self.v_mps = max(float(cand["v"][k, -1]), 0.0)
         self.a_mps2 = float(cand["a"][k, -1])
-        if self.v_mps <= 1e-12 and abs(self.a_mps2) <= 1e-9:
+        if self.v_mps <= _REST_MPS and abs(self.a_mps2) <= _REST_MPS:
+            # at rest: a residue of 1e-8 m/s before the plan's end once moved the vehicle by
+            # less than the clock's root finding resolves, and it stood there for ever
             self.v_mps, self.a_mps2 = 0.0, 0.0
         self.tau_s = self._clock(s_end, tau, tau_full)
         # on the curve: the position is the plan's at the clock (equal to s_end but for the
@@ -570,6 +580,7 @@ class PhysicalVehicle:
             # the last micrometres would take forever): step onto it, along the curve
             goal = min(
                 float(self._next_wait(np.array([self.s_m]), np.array([self.tau_s]))[0]),
+                float(self._next_gate(self.s_m)),
                 float(self._ceiling(tau_full)),
             )
             if 0.0 < goal - self.s_m <= _SNAP_M:

@@ -76,12 +76,12 @@ Modules: :mod:`.itinerary` (:class:`Itinerary`), :mod:`.zones` (:func:`zone_tabl
 :class:`TickRecord`) and :mod:`.manager` (:class:`TMS`).
 """
 
-from .horizon import zone_key
+from .horizon import GATE_MARGIN_M, zone_key
 from .itinerary import Itinerary
 from .manager import PIPELINES, TMS
 from .ordering import fcfs_order
 from .state import ActivePlan, TickRecord, VehicleState
 from .zones import zone_table
 
-__all__ = ["PIPELINES", "TMS", "ActivePlan", "Itinerary", "TickRecord", "VehicleState",
-           "fcfs_order", "zone_key", "zone_table"]
+__all__ = ["GATE_MARGIN_M", "PIPELINES", "TMS", "ActivePlan", "Itinerary", "TickRecord",
+           "VehicleState", "fcfs_order", "zone_key", "zone_table"]

@@ -2,7 +2,12 @@
 
 The rebuild (:meth:`HorizonBuilder.build`): the current segment becomes a partial first
 segment, zones a vehicle has passed are dropped, a vehicle inside a zone gets the range
-``[0, last]`` (it goes first), speed bounds get the acceleration caps from the current speed.
+``[0, last]`` (it goes first), and so does a vehicle *committed* to a zone (it can no longer
+stop before the zone's entry: its :func:`~traffic_opt.kinematics.stopping_distance` at
+``brake_mps2`` and ``j_max`` from its physical speed and acceleration exceeds the distance
+to :data:`GATE_MARGIN_M` before the entry; two such vehicles, or one with one inside, are
+ordered by the previous plan, else the one closer to leaving goes first); speed bounds get
+the acceleration caps from the current speed.
 With ``continuation`` the active plan's remaining segment entry times become the problem's
 :class:`formulations.Reference`, for every vehicle that is on its plan (see :class:`TMS
 <traffic_opt.tms.TMS>`, ``continuation``).
@@ -19,16 +24,21 @@ import numpy as np
 from formulations import Reference
 
 from ..geometry.conflicts import unchecked_conflict
-from ..kinematics import mean_reachable_speed
+from ..kinematics import mean_reachable_speed, stopping_distance
 from ..problem import Geometry, PathGeometry, Problem, Vehicle
 from .itinerary import Itinerary, readonly
 from .state import ActivePlan, VehicleState
 
-__all__ = ["MERGE_S", "Horizon", "HorizonBuilder", "zone_key"]
+__all__ = ["GATE_MARGIN_M", "MERGE_S", "Horizon", "HorizonBuilder", "zone_key"]
 
 # With ``continuation``: a partial first segment the vehicle leaves within this time (at its
 # current speed) is merged into the next one (see ``HorizonBuilder.build``).
 MERGE_S = 1e-2
+
+# A vehicle that goes second waits this far before the zone's entry (the simulation's gates,
+# :meth:`traffic_opt.sim.PhysicalVehicle.set_gates`): at the entry itself it would count as
+# inside. The commit rule measures the distance to the same point.
+GATE_MARGIN_M = 1e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,6 +97,13 @@ class HorizonBuilder:
     clearance_time_s
         The problems' ``clearance_time_s``: the least time between one vehicle leaving a
         zone and the next entering it.
+    brake_mps2
+        Deceleration of the commit rule (see the module notes): a vehicle whose jerk-limited
+        stop at ``brake_mps2`` (and ``j_max_mps3``) from its state ends beyond the point
+        :data:`GATE_MARGIN_M` before a zone's entry goes first there. ``None`` (default):
+        ``a_max_mps2``, the braking the simulation's gates keep in reserve (a vehicle whose
+        gates brake harder is then judged conservatively). Without either the rule is off
+        (vehicles that stop at once).
     """
 
     a_plan_mps2: float = 0.5
@@ -99,6 +116,7 @@ class HorizonBuilder:
     continuation_weight: float = 1e-3
     commit_s: float = 0.0
     clearance_time_s: float = 0.0
+    brake_mps2: float | None = None
 
     def build(self, t_s: float, states: Sequence[VehicleState], zones: np.ndarray,
               active: ActivePlan | None = None) -> Horizon:
@@ -231,9 +249,11 @@ class HorizonBuilder:
         ka, kb = k0s[a], k0s[b]
         keep = (la >= ka) & (lb >= kb)  # zones a vehicle has passed are dropped
         a, b, fa, la, fb, lb, ka, kb = (x[keep] for x in (a, b, fa, la, fb, lb, ka, kb))
-        ina, inb = fa <= ka, fb <= kb
         nfa, nla = np.maximum(fa - ka, 0), la - ka
         nfb, nlb = np.maximum(fb - kb, 0), lb - kb
+        committed_a, committed_b = self._committed(states, s_now, a, fa, b, fb)
+        ina, inb = (fa <= ka) | committed_a, (fb <= kb) | committed_b
+        nfa, nfb = np.where(ina, 0, nfa), np.where(inb, 0, nfb)
         both = np.flatnonzero(ina & inb)
         drop = np.zeros(a.size, dtype=bool)
         if both.size:
@@ -246,10 +266,14 @@ class HorizonBuilder:
                     left_a = states[ia].itinerary.bounds_m[la[r] + 1] - s_now[ia]
                     left_b = states[ib].itinerary.bounds_m[lb[r] + 1] - s_now[ib]
                     first = ids[ia] if left_a <= left_b else ids[ib]
+                # the second keeps its own entry (a committed one is not inside yet), or
+                # the next segment when it is inside; nothing left of the zone: dropped
                 if first == ids[ia]:
-                    drop[r], nfb[r] = nlb[r] < 1, 1
+                    nfb[r] = max(int(fb[r] - kb[r]), 1)
+                    drop[r] = nlb[r] < nfb[r]
                 else:
-                    drop[r], nfa[r] = nla[r] < 1, 1
+                    nfa[r] = max(int(fa[r] - ka[r]), 1)
+                    drop[r] = nla[r] < nfa[r]
         keep = ~drop
         rows = zip(a[keep].tolist(), b[keep].tolist(), nfa[keep].tolist(), nla[keep].tolist(),
                    nfb[keep].tolist(), nlb[keep].tolist(), fa[keep].tolist(), fb[keep].tolist())
@@ -259,3 +283,21 @@ class HorizonBuilder:
             conflicts.append(unchecked_conflict((ids[ia], ids[ib]), ((f0, l0), (f1, l1))))
             keys.append(zone_key(ids[ia], ids[ib], its[ia], its[ib], ga, gb))
         return conflicts, keys
+
+    def _committed(self, states, s_now, a, fa, b, fb):
+        """Per zone row, is vehicle ``a`` (``b``) committed: unable to stop before the point
+        :data:`GATE_MARGIN_M` before the zone's entry ``fa`` (``fb``)? (1e-9 m on the safe
+        side of the vehicles' own test.)"""
+        brake = self.a_max_mps2 if self.brake_mps2 is None else self.brake_mps2
+        if brake is None:
+            return np.zeros(a.size, dtype=bool), np.zeros(b.size, dtype=bool)
+        v = np.array([max(float(st.v_mps), 0.0) for st in states])
+        acc = np.array([float(st.a_mps2) for st in states])
+        stop = stopping_distance(v, acc, brake, self.j_max_mps3)
+        entry = [st.itinerary.bounds_m for st in states]
+
+        def committed(i, f):
+            room = np.array([entry[k][m] for k, m in zip(i.tolist(), f.tolist())]) - s_now[i]
+            return stop[i] > room - GATE_MARGIN_M - 1e-9
+
+        return committed(a, fa), committed(b, fb)

@@ -123,6 +123,13 @@ class TMS:
         tick's problem (0: the paper's). The VDA 5050 master control plans with 2 s, its
         allowance for the state and the order update that release the zone (see
         docs/vda5050.md).
+    brake_mps2
+        Deceleration of the *commit rule*: a vehicle whose jerk-limited stop (at this and
+        ``j_max_mps3``, from its speed and acceleration) cannot end before a zone's entry
+        goes first there, as if inside (:class:`~traffic_opt.tms.horizon.HorizonBuilder`).
+        ``None`` (default): ``a_max_mps2``, the braking the simulation's vehicles keep in
+        reserve for their zone gates (:mod:`traffic_opt.sim.simulation`); give the vehicles'
+        gate braking if it is harder. With neither (``a_max_mps2=None``) the rule is off.
 
     Notes
     -----
@@ -152,7 +159,7 @@ class TMS:
                  plane_check: bool = True, coordinate: bool = True,
                  continuation: bool | None = None, continuation_weight: float = 1e-3,
                  commit_s: float = 0.0, order_budget_s: float | str | None = "auto",
-                 clearance_time_s: float = 0.0):
+                 clearance_time_s: float = 0.0, brake_mps2: float | None = None):
         rm = getattr(roadmap, "roadmap", roadmap)
         if not isinstance(rm, Roadmap):
             raise ProblemError(f"expected a Roadmap, got {type(roadmap).__name__}", "roadmap")
@@ -208,6 +215,12 @@ class TMS:
             raise ProblemError(f"must be finite and >= 0, got {clearance_time_s!r}",
                                "clearance_time_s")
         self.clearance_time_s = float(clearance_time_s)
+        if brake_mps2 is not None and not (
+                isinstance(brake_mps2, (int, float)) and not isinstance(brake_mps2, bool)
+                and math.isfinite(brake_mps2) and brake_mps2 > 0):
+            raise ProblemError(f"must be None or finite and > 0, got {brake_mps2!r}",
+                               "brake_mps2")
+        self.brake_mps2 = None if brake_mps2 is None else float(brake_mps2)
         self.active: ActivePlan | None = None
         self.records: list[TickRecord] = []
         self._zone_key: tuple = ()
@@ -264,7 +277,7 @@ class TMS:
             footprint_radius_m=self.footprint_radius_m,
             plane_check=self.coordinate and self.plane_check, continuation=self.continuation,
             continuation_weight=self.continuation_weight, commit_s=self.commit_s,
-            clearance_time_s=self.clearance_time_s)
+            clearance_time_s=self.clearance_time_s, brake_mps2=self.brake_mps2)
 
     def horizon(self, t_s: float, states: Sequence[VehicleState]) -> Horizon:
         """The problem a tick at ``t_s`` plans for ``states`` (moving vehicles), rebuilt
