@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from tests.sim.traces import zone_occupancy
@@ -170,6 +170,8 @@ def check_run(rm, its, dist, smoother, zone=None):
 
 @settings(max_examples=2, deadline=None)
 @given(disturbance_sets(), st.sampled_from(["paper", "none"]))
+# on main at 124ddcc B stood for ever 2e-7 m before its end at 6e-8 m/s (an incomplete run)
+@example(Disturbances((Disturbance("B", 0.0, 2.583984375, 0.3, 1.3125),)), "paper")
 def test_properties_over_random_disturbances(crossing, dist, smoother):
     rm, its = crossing
     check_run(rm, its, dist, smoother)
