@@ -30,7 +30,8 @@ def test_each_pipeline_sets_its_pair(wh):
     assert set(PIPELINES) == {"paper", "drivable"}
     assert paper.pipeline == "paper"  # the default until the drivable one meets the targets
     assert (paper.formulation, paper.smoother, paper.continuation) == ("lp", "paper", False)
-    assert paper.order_budget_s == pytest.approx(0.15) and paper.smoother_options == {"cap_boundaries": True}
+    assert paper.order_budget_s == pytest.approx(0.15)
+    assert paper.smoother_options == {"cap_boundaries": True}  # see tests/tms/test_slow_lane
     assert (drivable.formulation, drivable.smoother, drivable.continuation) == (
         "lp",
         "spline",
@@ -46,7 +47,8 @@ def test_options_override_within_a_pipeline(wh):
     rm, seg = wh
     t = TMS(rm, pipeline="drivable", smoother="paper")
     # the paper smoother takes no time limit; the rows and the continuation stay
-    assert t.smoother == "paper" and t.smoother_options == {"cap_boundaries": True} and t.continuation
+    assert t.smoother == "paper" and t.smoother_options == {"cap_boundaries": True}
+    assert t.continuation
     assert _kinematic_rows(t, _states(seg)) > 0
     t = TMS(
         rm,
