@@ -92,8 +92,8 @@ def crossing():
 def test_a_sudden_stop_inside_the_zone_holds_the_second_before_its_gate(crossing, gate_brake):
     """B crosses first (undisturbed: inside 6.5–9.4 s, A enters at 10.8 s: 1.4 s of slack).
     At 8.4 s, near the end of its crossing, B stops dead for 8 s (rate 0 within 1 s, an
-    emergency stop). A approaches at up to 1.5 m/s with the default TMS, whose plans brake
-    harder than a_max.
+    emergency stop). A approaches at up to 1.5 m/s with the default TMS (with the paper's
+    boundary speeds), whose plans brake harder than a_max.
 
     Before the gates (main at 124ddcc, the hold a target clock only) A ran 0.17 m into the
     zone at 11.0 s while B stood inside until 18.1 s (``zone_occupancy``: A (11.0, 22.4),
@@ -103,7 +103,10 @@ def test_a_sudden_stop_inside_the_zone_holds_the_second_before_its_gate(crossing
     rm, its, zone = crossing
     stop = Disturbances((Disturbance("B", 8.4, 8.0, 0.0, 1.0),))
     cfg = SimConfig(trace=True, record_every_s=0.1, gate_brake_mps2=gate_brake)
-    r = Simulation.from_itineraries(rm, its, tms=TMS(rm), disturbances=stop, config=cfg).run()
+    # the paper's boundary speeds, for which the timings above were measured (the default's
+    # cap_boundaries lets B cross sooner, before the stop at 8.4 s)
+    tms = TMS(rm, smoother_options={"cap_boundaries": False})
+    r = Simulation.from_itineraries(rm, its, tms=tms, disturbances=stop, config=cfg).run()
     assert r.completed and not r.monitor.collisions
     occ = zone_occupancy(r, its, zone)
     assert occ["B"][1] > 16.0  # B did stand inside
