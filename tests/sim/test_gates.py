@@ -8,6 +8,8 @@ holds, and ramps back; it is point-symmetric about its middle, so it lasts
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -118,3 +120,20 @@ def test_a_sudden_stop_inside_the_zone_holds_the_second_before_its_gate(crossing
     assert np.ptp(standing) <= 1e-9  # at rest
     assert gate - hand_stop_m(1.5) <= standing[0] <= gate + 1e-9
     assert trace[trace[:, 0] <= occ["B"][1], 1].max() <= gate + 1e-9
+
+
+def test_vehicles_weaker_than_the_commit_rule_are_warned_about(crossing):
+    """The proof needs the vehicles' gate braking (a, j) no weaker than the TMS's commit rule:
+    a vehicle the rule leaves second must still be able to stop before the zone."""
+    rm, its, _ = crossing
+    weak = SimConfig(t_max_s=1.0, vehicle=VehicleLimits(a_max_mps2=0.5, j_max_mps3=2.0))
+    with pytest.warns(UserWarning, match="not guaranteed"):
+        Simulation.from_itineraries(rm, its, tms=TMS(rm), config=weak).run()
+    soft_tms = TMS(rm, a_max_mps2=None, j_max_mps3=None)
+    with pytest.warns(UserWarning, match="commit rule is off"):
+        Simulation.from_itineraries(rm, its, tms=soft_tms, config=SimConfig(t_max_s=1.0)).run()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        Simulation.from_itineraries(rm, its, tms=TMS(rm), config=SimConfig(t_max_s=1.0)).run()
+        strong = SimConfig(t_max_s=1.0, gate_brake_mps2=2.0)
+        Simulation.from_itineraries(rm, its, tms=TMS(rm, brake_mps2=2.0), config=strong).run()

@@ -5,6 +5,7 @@ does something else)."""
 from __future__ import annotations
 
 import math
+import warnings
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -14,7 +15,7 @@ from ..errors import ProblemError
 if TYPE_CHECKING:
     from .tasks import MissionLayout
 
-__all__ = ["check_config", "check_gate_spacing", "check_period"]
+__all__ = ["check_braking", "check_config", "check_gate_spacing", "check_period"]
 
 
 def check_config(config) -> None:
@@ -64,3 +65,21 @@ def check_gate_spacing(layout: MissionLayout, n_agvs: int, radius_m: float) -> N
             f"gates {names[i]} and {names[j]} are {d[i, j]:.2f} m apart, closer than two "
             f"footprints ({2 * radius_m:.2f} m): parked vehicles would collide; use a wider "
             "warehouse (more aisles) or fewer vehicles or loading gates", "layout")
+
+
+def check_braking(tms, limits, gate_brake_mps2) -> None:
+    """Warn when physical vehicles brake for their gates less than the TMS's commit rule
+    assumes (:mod:`~traffic_opt.sim.simulation`, "Exclusive occupancy whatever the lag"):
+    the rule may then order second a vehicle that can no longer stop before the zone, and
+    exclusive occupancy is no longer guaranteed, only measured by the monitor."""
+    a_tms, j_tms = tms.brake_mps2 or tms.a_max_mps2, tms.j_max_mps3
+    if a_tms is None:
+        warnings.warn("the TMS has no a_max_mps2, so its commit rule is off: exclusive zone "
+                      "occupancy of physical vehicles is not guaranteed", stacklevel=3)
+        return
+    a_gate = gate_brake_mps2 or limits.a_max_mps2
+    if a_gate < a_tms - 1e-12 or (j_tms is not None and limits.j_max_mps3 < j_tms - 1e-12):
+        warnings.warn(f"the vehicles brake for their gates at {a_gate:g} m/s² and "
+                      f"{limits.j_max_mps3:g} m/s³, less than the TMS's commit rule assumes "
+                      f"({a_tms:g} m/s², {j_tms} m/s³): exclusive zone occupancy is not "
+                      "guaranteed", stacklevel=3)

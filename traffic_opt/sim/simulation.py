@@ -117,7 +117,7 @@ import numpy as np
 
 from ..errors import ProblemError
 from ..tms import TMS, Itinerary, VehicleState
-from .checks import check_config, check_gate_spacing, check_period
+from .checks import check_braking, check_config, check_gate_spacing, check_period
 from .clocks import advance_clocks, gates_of, place_of
 from .disturbances import Disturbances
 from .monitor import SafetyMonitor
@@ -328,6 +328,8 @@ class Simulation:
         self._gates = gates_of(None)
         tms = self.tms
         self._limits = cfg.vehicle or VehicleLimits(tms.a_max_mps2 or 1.0, tms.j_max_mps3 or 2.0)
+        if not cfg.ideal:
+            check_braking(tms, self._limits, cfg.gate_brake_mps2)
         bar = None
         if self.progress:
             from tqdm.auto import tqdm
