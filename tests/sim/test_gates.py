@@ -14,13 +14,12 @@ import numpy as np
 import pytest
 
 from tests.sim.test_vehicle import DT, steps_plan
-from tests.sim.traces import zone_occupancy
+from tests.sim.traces import crossing_itineraries, zone_occupancy
 from traffic_opt.errors import ProblemError
-from traffic_opt.geometry import build_warehouse, segment_route, shortest_route
 from traffic_opt.kinematics import stop_profile, stopping_distance
 from traffic_opt.sim import Disturbance, Disturbances, SimConfig, Simulation
 from traffic_opt.sim.vehicle import PhysicalVehicle, VehicleLimits
-from traffic_opt.tms import GATE_MARGIN_M, TMS, Itinerary, zone_table
+from traffic_opt.tms import GATE_MARGIN_M, TMS, zone_table
 
 A_MAX, J_MAX = 1.0, 2.0
 
@@ -80,13 +79,7 @@ def test_gate_braking_beyond_a_brake_is_refused():
 
 @pytest.fixture(scope="module")
 def crossing():
-    w = build_warehouse(n_aisles=6, n_gates=4)
-    rm = w.roadmap
-
-    def seg(a, b):
-        return Itinerary((segment_route(rm, shortest_route(rm, a, b)),))
-
-    its = {"A": seg("g0", "a4.2"), "B": seg("g1", "a1.3")}
+    rm, its = crossing_itineraries()
     return rm, its, zone_table([its["A"], its["B"]], rm, TMS(rm).proximity)[0]
 
 

@@ -7,10 +7,9 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from tests.sim.traces import zone_occupancy
-from traffic_opt.geometry import build_warehouse, segment_route, shortest_route
+from tests.sim.traces import crossing_itineraries, zone_occupancy
 from traffic_opt.sim import Disturbance, Disturbances, SimConfig, Simulation
-from traffic_opt.tms import TMS, Itinerary, zone_table
+from traffic_opt.tms import TMS, zone_table
 
 A_MAX, J_MAX, A_BRAKE = 1.0, 2.0, 2.5
 
@@ -18,13 +17,7 @@ A_MAX, J_MAX, A_BRAKE = 1.0, 2.0, 2.5
 @pytest.fixture(scope="module")
 def crossing():
     """Two vehicles whose routes cross once (as in test_simulation)."""
-    w = build_warehouse(n_aisles=6, n_gates=4)
-    rm = w.roadmap
-
-    def seg(a, b):
-        return Itinerary((segment_route(rm, shortest_route(rm, a, b)),))
-
-    return rm, {"A": seg("g0", "a4.2"), "B": seg("g1", "a1.3")}
+    return crossing_itineraries()
 
 
 def _run(rm, its, tms, *, ideal=False, disturbances=None, record=0.1):

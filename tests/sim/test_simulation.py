@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.sim.traces import zone_occupancy
-from traffic_opt.geometry import build_warehouse, segment_route, shortest_route
+from tests.sim.traces import crossing_itineraries, zone_occupancy
 from traffic_opt.sim import (
     Disturbance,
     Disturbances,
@@ -17,20 +16,13 @@ from traffic_opt.sim import (
     mission_layout,
     random_disturbances,
 )
-from traffic_opt.tms import TMS, Itinerary, zone_table
+from traffic_opt.tms import TMS, zone_table
 
 
 @pytest.fixture(scope="module")
 def crossing():
     """Two vehicles whose routes cross once; B is planned first, A enters ~1 s after."""
-    w = build_warehouse(n_aisles=6, n_gates=4)
-    rm = w.roadmap
-
-    def seg(a, b):
-        return Itinerary((segment_route(rm, shortest_route(rm, a, b)),))
-
-    its = {"A": seg("g0", "a4.2"), "B": seg("g1", "a1.3")}
-    return rm, its
+    return crossing_itineraries()
 
 
 def _run(rm, its, *, period_s=1.0, hold=True, disturbances=None, coordinate=True,

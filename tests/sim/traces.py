@@ -1,6 +1,20 @@
-"""Helpers of the simulation tests that read a run's position trace."""
+"""Helpers of the simulation tests: the crossing they share, and reading a run's trace."""
 
 from __future__ import annotations
+
+from traffic_opt.geometry import build_warehouse, segment_route, shortest_route
+from traffic_opt.tms import Itinerary
+
+
+def crossing_itineraries():
+    """A 6-aisle warehouse and two itineraries whose routes cross once: ``"A"`` from gate g0
+    to a4.2, ``"B"`` from g1 to a1.3 (B is planned first, A enters about 1 s after it)."""
+    rm = build_warehouse(n_aisles=6, n_gates=4).roadmap
+
+    def seg(a, b):
+        return Itinerary((segment_route(rm, shortest_route(rm, a, b)),))
+
+    return rm, {"A": seg("g0", "a4.2"), "B": seg("g1", "a1.3")}
 
 
 def zone_occupancy(result, its, zone):

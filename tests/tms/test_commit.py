@@ -14,20 +14,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.sim.traces import crossing_itineraries
 from traffic_opt.errors import ProblemError
-from traffic_opt.geometry import build_warehouse, segment_route, shortest_route
-from traffic_opt.tms import GATE_MARGIN_M, TMS, Itinerary, VehicleState
+from traffic_opt.tms import GATE_MARGIN_M, TMS, VehicleState
 
 
 @pytest.fixture(scope="module")
 def crossing():
-    w = build_warehouse(n_aisles=6, n_gates=4)
-    rm = w.roadmap
-
-    def seg(a, b):
-        return Itinerary((segment_route(rm, shortest_route(rm, a, b)),))
-
-    return rm, seg("g0", "a4.2"), seg("g1", "a1.3")
+    rm, its = crossing_itineraries()
+    return rm, its["A"], its["B"]
 
 
 def first_of(tms, its, room_m):
