@@ -531,10 +531,11 @@ class Simulation:
         lim = self._limits
         if not self.config.ideal and self.config.hold:
             # the gates: b's zone entry stays closed while a's clock has not passed X_a
-            first, second, exit_s, where = self._gates
+            first, exit_s, where, offsets = self._gates
             closed = tau[first] < exit_s
             for a in planned:
-                a.phys.set_gates(where[closed & (second == a.pidx)])
+                lo, hi = offsets[a.pidx], offsets[a.pidx + 1]
+                a.phys.set_gates(where[lo:hi][closed[lo:hi]])
         for a in planned:
             i = a.pidx
             if not self.config.ideal:
