@@ -504,6 +504,11 @@ def _improve(model, problem: Problem, warm_start: Schedule | None, reference) ->
     bound = found.start_bounds.get("heuristic", np.nan)
     if good and np.isfinite(bound) and _travel(cand) <= bound + 1e-9 * max(1.0, abs(bound)):
         return done(cand, "search", [cand])
+    if good and "heuristic" in found.start_bounds and np.isnan(bound):
+        # The heuristic order is infeasible for the relaxation, hence for its LP (every
+        # relaxation row is a row of the LP): nothing to compare with (jam, 300 AGVs: the
+        # second LP was half of the solve time).
+        return done(cand, "search", [cand])
     heur = model.solve_order(problem, h, reference, t_order)
     if good and (not heur.ok or _travel(cand) < _travel(heur)):
         return done(cand, "search", [cand, heur])

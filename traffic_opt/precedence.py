@@ -50,16 +50,13 @@ def heuristic_order(problem: Problem) -> np.ndarray:
     if C == 0:
         return first
     veh = problem.conflict_vehicles
-    seg = problem.conflict_segments
+    pocc = problem.pair_occupancies
+    # Per occupancy first (O), then gathered per pair: the pairs are the zones' squares.
     free = problem.free_flow_times()
-    tidx = problem.conflict_time_indices()
-    entry = free[tidx[:, :, 0]]  # (C, 2) free-flow entry time into the zone
-    dist = problem.length_m.cumsum()  # distance to the zone, for tie breaks
-    dist = np.concatenate(([0.0], dist))
-    seg_start = dist[problem.offsets[veh] + seg[:, :, 0]] - dist[problem.offsets[veh]]
-
-    inside = seg[:, :, 0] == 0
-    both = np.flatnonzero(inside.all(axis=1))
+    occ_entry = free[problem.occupancy_time_indices()[:, 0]]
+    occ_inside = problem.occupancy_segments[:, 0] == 0
+    inside = occ_inside[pocc]  # (C, 2)
+    both = np.flatnonzero(inside[:, 0] & inside[:, 1])
     if both.size:
         c = int(both[0])
         a, b = (problem.vehicle_ids[i] for i in veh[c])
@@ -71,25 +68,41 @@ def heuristic_order(problem: Problem) -> np.ndarray:
             conflicts=(c,),
         )
     reach = np.zeros((V, V), dtype=bool)
-    is_forced = inside.any(axis=1)
+    is_forced = inside[:, 0] | inside[:, 1]
     forced, rest = np.flatnonzero(is_forced), np.flatnonzero(~is_forced)  # (no setdiff sort)
-    rest = rest[np.lexsort((rest, entry[rest].min(axis=1)))]
     # Only the first visit of a vehicle pair can change the graph: ``reach`` only grows and
     # stays acyclic, so once a pair is ordered (by an edge or a path) every later conflict
     # of the same two vehicles is decided by ``reach`` alone, and a forced edge already in
     # place (or refused) is so again. The loop therefore visits each ordered (winner, loser)
-    # of the forced conflicts and each vehicle pair of the others once, in the same order
+    # of the forced conflicts and each vehicle pair of the others once, in first-come order
     # (zones per place have many conflicts per pair: the loop was 1.9 s of 100 jam AGVs).
     fwin = np.where(inside[forced, 0], veh[forced, 0], veh[forced, 1])
     flose = np.where(inside[forced, 0], veh[forced, 1], veh[forced, 0])
     _, firsts = np.unique(fwin.astype(np.int64) * V + flose, return_index=True)
+    # The others: per vehicle pair, its conflict of least (earliest free-flow entry, index),
+    # by a minimum per pair instead of sorting all C conflicts (same visits, same order).
     lo, hi = np.minimum(veh[rest, 0], veh[rest, 1]), np.maximum(veh[rest, 0], veh[rest, 1])
-    _, rfirst = np.unique(lo.astype(np.int64) * V + hi, return_index=True)
-    visit = np.concatenate((forced[np.sort(firsts)], rest[np.sort(rfirst)]))
-    for c in visit:
+    pk = lo.astype(np.int64) * V + hi
+    em = np.minimum(occ_entry[pocc[rest, 0]], occ_entry[pocc[rest, 1]])
+    best = np.full(V * V, np.inf)
+    np.minimum.at(best, pk, em)
+    tie = np.flatnonzero(em == best[pk])
+    pick = np.full(V * V, rest.size)
+    np.minimum.at(pick, pk[tie], tie)  # the lowest index among equal entries
+    pick = pick[pick < rest.size]
+    pick = pick[np.lexsort((pick, em[pick]))]
+    visit = np.concatenate((forced[np.sort(firsts)], rest[pick]))
+    # Tie-break data, for the visited conflicts only.
+    entry = occ_entry[pocc[visit]]  # (visits, 2) free-flow entry into the zone
+    dist = np.concatenate(([0.0], problem.length_m.cumsum()))  # distance to the zone
+    occ_seg = problem.occupancy_segments[pocc[visit], 0]
+    vv = veh[visit]
+    seg_start = dist[problem.offsets[vv] + occ_seg] - dist[problem.offsets[vv]]
+    inside_v = inside[visit]
+    for n, c in enumerate(visit.tolist()):
         a, b = int(veh[c, 0]), int(veh[c, 1])
-        if inside[c, 0] or inside[c, 1]:
-            win = a if inside[c, 0] else b
+        if inside_v[n, 0] or inside_v[n, 1]:
+            win = a if inside_v[n, 0] else b
             lose = b if win == a else a
             if reach[lose, win]:
                 # Two vehicles each standing in the other's zone: the order is forced per
@@ -101,8 +114,8 @@ def heuristic_order(problem: Problem) -> np.ndarray:
         elif reach[b, a]:
             win, lose = b, a
         else:
-            key_a = (entry[c, 0], seg_start[c, 0], a)
-            key_b = (entry[c, 1], seg_start[c, 1], b)
+            key_a = (entry[n, 0], seg_start[n, 0], a)
+            key_b = (entry[n, 1], seg_start[n, 1], b)
             win, lose = (a, b) if key_a <= key_b else (b, a)
         if not reach[win, lose]:
             anc = reach[:, win].copy()
@@ -227,22 +240,48 @@ def encounters(problem: Problem) -> np.ndarray:
     # searchsorted): O(C log C + touching couples), not the square of a pair's zone count
     # (a pair sharing a corridor has one zone per tile).
     pair = (veh[:, 0] * problem.n_vehicles + veh[:, 1]).astype(np.int64)
-    sa, sb = seg[:, 0], seg[:, 1]
-    big = int(sa.max()) + 2
-    key = pair * big + sa[:, 0]
-    order = np.argsort(key, kind="stable")
-    ks = key[order]
-    reach = pair[order] * big + sa[order, 1] + 1
-    n_cand = np.searchsorted(ks, reach, side="right") - np.arange(C) - 1
+    big = int(seg[:, 0, 1].max()) + 2  # above every key ps·big + a1 + 1 of a pair
+    order = np.argsort(pair * big + seg[:, 0, 0], kind="stable")
+    # Everything below reads the sorted copies (contiguous, not C random gathers per test).
+    ps = pair[order]
+    a0, a1 = seg[order, 0, 0], seg[order, 0, 1]
+    b0, b1 = seg[order, 1, 0], seg[order, 1, 1]
+    ks = ps * big + a0
+    n_cand = np.searchsorted(ks, ps * big + a1 + 1, side="right") - np.arange(C) - 1
     n_cand = np.maximum(n_cand, 0)
-    i = np.repeat(np.arange(C), n_cand)
-    j = i + 1 + (np.arange(i.size) - np.repeat(np.cumsum(n_cand) - n_cand, n_cand))
-    zi, zj = order[i], order[j]
-    touch = ((sa[zi, 0] <= sa[zj, 1] + 1) & (sa[zj, 0] <= sa[zi, 1] + 1)
-             & (sb[zi, 0] <= sb[zj, 1] + 1) & (sb[zj, 0] <= sb[zi, 1] + 1))
-    graph = coo_matrix((np.ones(int(touch.sum())), (zi[touch], zj[touch])), shape=(C, C))
-    _, root = connected_components(graph, directed=False)
-    root = root.astype(int)
+
+    def touch(i, j):
+        return ((a0[i] <= a1[j] + 1) & (a0[j] <= a1[i] + 1)
+                & (b0[i] <= b1[j] + 1) & (b0[j] <= b1[i] + 1))
+
+    # Couples of sorted neighbours (almost all of them: the tiles along a shared stretch)
+    # make runs by a cumulative sum; only the few farther couples need a graph, on runs.
+    near = np.flatnonzero(n_cand > 0)
+    near = near[touch(near, near + 1)]
+    joined = np.zeros(C, dtype=bool)
+    joined[near + 1] = True
+    run = np.cumsum(~joined) - 1  # run label per sorted position
+    far = np.flatnonzero(n_cand > 1)
+    extra = n_cand[far] - 1
+    i = np.repeat(far, extra)
+    j = i + 2 + (np.arange(i.size) - np.repeat(np.cumsum(extra) - extra, extra))
+    keep = touch(i, j)
+    i, j = run[i[keep]], run[j[keep]]
+    n_runs = int(run[-1]) + 1
+    if i.size:
+        graph = coo_matrix((np.ones(i.size), (i, j)), shape=(n_runs, n_runs))
+        _, comp = connected_components(graph, directed=False)
+        run = comp[run]
+        n_runs = int(comp.max()) + 1
+    label = np.empty(C, dtype=np.int64)
+    label[order] = run
+    # Labels in order of each encounter's first conflict (as a graph traversal from
+    # conflict 0 numbers them).
+    first = np.full(n_runs, C, dtype=np.int64)
+    np.minimum.at(first, label, np.arange(C))
+    rank = np.empty(n_runs, dtype=int)
+    rank[np.argsort(first, kind="stable")] = np.arange(n_runs)
+    root = rank[label]
     root.setflags(write=False)
     _ENCOUNTERS[problem] = root
     return root
@@ -260,16 +299,23 @@ def fcfs_order(problem: Problem) -> np.ndarray:
     if C == 0:
         return np.empty(0, dtype=int)
     veh = problem.conflict_vehicles
-    entry = problem.free_flow_times()[problem.conflict_time_indices()[:, :, 0]]
-    inside = problem.conflict_segments[:, :, 0] == 0
-    forced = inside.any(axis=1) & ~inside.all(axis=1)
+    pocc = problem.pair_occupancies
+    # Keys per occupancy (O), gathered per pair side; one 1-D minimum per side (a 2-D
+    # ``minimum.at`` took seconds on millions of pairs).
+    occ_inside = problem.occupancy_segments[:, 0] == 0
+    occ_key = np.where(occ_inside,
+                       -np.inf, problem.free_flow_times()[problem.occupancy_time_indices()[:, 0]])
     root = encounters(problem)
-    key = np.where(inside, -np.inf, entry)  # (C, 2)
-    best = np.full((int(root.max()) + 1, 2), np.inf)
-    np.minimum.at(best, root, key)
-    win = np.argmin(best[root], axis=1)  # 0: the pair's first vehicle
-    win = np.where(forced, np.argmax(inside, axis=1), win)
-    return veh[np.arange(C), win]
+    E = int(root.max()) + 1
+    best = []
+    for j in (0, 1):
+        b = np.full(E, np.inf)
+        np.minimum.at(b, root, occ_key[pocc[:, j]])
+        best.append(b[root])
+    win = (best[1] < best[0]).astype(int)  # 0: the pair's first vehicle (also on a tie)
+    in0, in1 = occ_inside[pocc[:, 0]], occ_inside[pocc[:, 1]]
+    win = np.where(in0 != in1, np.where(in0, 0, 1), win)  # one inside: it goes first
+    return np.where(win == 0, veh[:, 0], veh[:, 1])
 
 
 def vehicle_order_graph(problem: Problem, order_first: np.ndarray):

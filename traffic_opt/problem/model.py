@@ -441,11 +441,17 @@ class Problem:
     def conflict_time_indices(self) -> np.ndarray:
         """Indices into flat time arrays, shape ``(C, 2, 2)``: ``[c, j] = (entry, exit)``.
 
-        Entry of vehicle j in conflict c is τ[first], exit is τ[last + 1].
+        Entry of vehicle j in conflict c is τ[first], exit is τ[last + 1]. Computed once
+        per problem (read-only): the order phase asks for it several times, 1 s a call on
+        the 6.7 million pairs of 300 jam AGVs.
         """
-        tof = self.time_offsets[self.conflict_vehicles]  # (C, 2)
-        seg = self.conflict_segments
-        return np.stack([tof + seg[:, :, 0], tof + seg[:, :, 1] + 1], axis=-1)
+        known = self.__dict__.get("_conflict_time_indices")
+        if known is None:
+            occ = self.occupancy_time_indices()
+            known = occ[self.pair_occupancies]  # (C, 2, 2), gathered per occupancy
+            known.setflags(write=False)
+            self.__dict__["_conflict_time_indices"] = known
+        return known
 
     # ---- JSON ------------------------------------------------------------------------------
 
