@@ -134,6 +134,9 @@ def order_lp(
         lo, hi = np.where(fix, x_fix, lo), np.where(fix, x_fix, hi)
     if width > n:
         ak = sp.hstack([ak, sp.csr_matrix((ak.shape[0], width - n))])
+    # Large programs (those of the checkpoint form) leave the kinematic rows to be added
+    # where a solution violates them: 6 % of them at 300 jam AGVs (backends/highs_direct).
+    lazy = np.concatenate((np.zeros(b.size, dtype=bool), np.full(bk.size, bool(cp))))
     a, b = sp.vstack([a, ak]).tocsr(), np.concatenate((b, bk))
     row_lo = np.full(b.size, -np.inf)
     basic = nonbasic = None
@@ -145,6 +148,7 @@ def order_lp(
         lo, hi = np.concatenate((lo, np.full(p, -np.inf))), np.concatenate((hi, np.full(p, np.inf)))
         basic = np.arange(width) >= n
         nonbasic = np.arange(b.size) >= b.size - p
+        lazy = np.concatenate((lazy, np.zeros(p, dtype=bool)))
     if xr is not None and reference_weight > 0 and has.any():
         idx = np.flatnonzero(has)
         m = idx.size
@@ -153,11 +157,13 @@ def order_lp(
         row_lo = np.concatenate((row_lo, np.full(2 * m, -np.inf)))
         c = np.concatenate((c, reference_weight * c[idx]))
         lo, hi = np.concatenate((lo, np.zeros(m))), np.concatenate((hi, np.full(m, np.inf)))
+        lazy = np.concatenate((lazy, np.zeros(2 * m, dtype=bool)))
         if cp:
             basic = np.concatenate((basic, np.zeros(m, dtype=bool)))
             nonbasic = np.concatenate((nonbasic, np.zeros(2 * m, dtype=bool)))
     return LinearProgram(c=c, a=a, row_lo=row_lo, row_hi=b, lo=lo, hi=hi,
-                         basic_columns=basic, nonbasic_rows=nonbasic)
+                         basic_columns=basic, nonbasic_rows=nonbasic,
+                         lazy_rows=lazy if lazy.any() else None)
 
 
 def _abs_rows(a: sp.csr_matrix, b: np.ndarray, m_mat: sp.csr_matrix, target: np.ndarray):

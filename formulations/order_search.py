@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -320,18 +321,35 @@ class _Search:
         self.relax = relax
         p = relax.problem
         self.veh = p.conflict_vehicles
-        self.enc = encounters(p)
-        n_enc = int(self.enc.max()) + 1 if self.enc.size else 0
-        by_enc = np.argsort(self.enc, kind="stable")
-        cuts = np.flatnonzero(np.diff(self.enc[by_enc])) + 1
-        self.members = np.split(by_enc, cuts) if n_enc else []
-        fixed = np.zeros(n_enc, dtype=bool)
-        fixed[self.enc[relax.forced >= 0]] = True
-        self.movable = ~fixed
         self.deadline, self.max_evaluations, self.window = deadline, max_evaluations, window
         self.t0 = t0
         self.evaluations = 0
         self.history: list = []
+
+    # The encounters and their members are built on first use: a search whose starts
+    # already took the budget (300 jam AGVs: 45,000 encounters) never needs them.
+    @cached_property
+    def enc(self) -> np.ndarray:
+        return encounters(self.relax.problem)
+
+    @cached_property
+    def members(self) -> list:
+        enc = self.enc
+        if not enc.size:
+            return []
+        by_enc = np.argsort(enc, kind="stable")
+        cuts = np.flatnonzero(np.diff(enc[by_enc])) + 1
+        return np.split(by_enc, cuts)
+
+    @cached_property
+    def movable(self) -> np.ndarray:
+        n_enc = int(self.enc.max()) + 1 if self.enc.size else 0
+        fixed = np.zeros(n_enc, dtype=bool)
+        fixed[self.enc[self.relax.forced >= 0]] = True
+        return ~fixed
+
+    def out_of_time(self) -> bool:
+        return self.deadline is not None and time.perf_counter() >= self.deadline
 
     def evaluate(self, side, active=None, max_rounds=None, start=None, cutoff=None):
         if self.max_evaluations is not None and self.evaluations >= self.max_evaluations:
@@ -541,6 +559,9 @@ def search(problem: Problem, relax: Relaxation, starts: dict, *, deadline: float
         for label, order in starts.items():  # a start with cycles, repaired after the best
             if np.isfinite(bounds_[label]):
                 continue
+            if st.out_of_time():  # a repair is an improvement, within the budget only
+                stopped = "budget"
+                break
             side = st.repaired(np.where(forced >= 0, forced, first_side(problem, order)),
                                best[1])
             if side is not None:
@@ -550,7 +571,9 @@ def search(problem: Problem, relax: Relaxation, starts: dict, *, deadline: float
                     best = (f"{label}+repair", side, ev)
         st.accept(best[1], best[2])
         tried: set = set()
-        while True:
+        while stopped == "local optimum":
+            if st.out_of_time():
+                raise _OutOfBudget("budget")
             if st.flip_pass():
                 continue
             if not st.window_pass(tried):

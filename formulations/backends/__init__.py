@@ -46,6 +46,12 @@ class LinearProgram:
     every other column at its lower bound and every other row basic (the fixed-order LP's
     checkpoint times, :mod:`formulations.checkpoints`). Backends that cannot use one ignore
     it.
+
+    ``lazy_rows`` (boolean mask over the rows) marks rows a backend may leave out until a
+    solution violates them (the ``direct`` backend adds them in rounds, see
+    :mod:`formulations.backends.highs_direct`); the optimum is the same, as the last round's
+    solution satisfies every row and is optimal for a subset of them. Backends that cannot
+    add rows solve them all.
     """
 
     c: np.ndarray
@@ -61,6 +67,7 @@ class LinearProgram:
     start: np.ndarray | None = None
     basic_columns: np.ndarray | None = None
     nonbasic_rows: np.ndarray | None = None
+    lazy_rows: np.ndarray | None = None
 
     @property
     def n_variables(self) -> int:
