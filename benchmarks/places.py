@@ -18,7 +18,10 @@ default) it builds the scenario and times, once each (a case at 300 AGVs takes m
   dense form), the variables and rows of the LP solved (``lp_variables`` above the
   segment count are the checkpoint times of :mod:`formulations.checkpoints`, used above
   250,000 dense nonzeros), the objective and the plan's status,
-  whether it verified and the smallest footprint gap in the plane (``min_gap_m``).
+  whether it verified and the smallest footprint gap in the plane (``min_gap_m``);
+  ``over_limits``: the vehicles whose smoothed trajectory exceeds a_max or j_max (the
+  reason of a ``limits_exceeded`` status) and ``worst_excess`` the largest peak over its
+  limit among them (1.02: 2 % over).
 
 ``--pair`` adds the cases with ``follow_zones="pair"`` (one zone per tile per vehicle pair,
 the earlier default) for comparison. Outputs in ``--out``: ``places.csv``, ``places.md`` (the
@@ -65,6 +68,8 @@ COLUMNS = (
     "status",
     "verified",
     "min_gap_m",
+    "over_limits",
+    "worst_excess",
 )
 
 
@@ -123,6 +128,8 @@ def measure(
         status="plan not run",
         verified=False,
         min_gap_m=nan,
+        over_limits=0,
+        worst_excess=nan,
     )
     if not plan:
         return row
@@ -145,6 +152,12 @@ def measure(
         verified=bool(rep is not None and rep.ok),
         min_gap_m=(rep.figures.get("min_distance_m", nan) if rep else nan),
     )
+    # Why a plan is ``limits_exceeded``: how many vehicles exceed a_max or j_max, and the
+    # largest ratio of a peak to its limit among them.
+    over = [v for v in (rep.limit_violations if rep else ())
+            if v.kind in ("limit_a", "limit_j") and v.limit > 0]
+    row["over_limits"] = len({v.vehicle for v in over})
+    row["worst_excess"] = max((v.value / v.limit for v in over), default=nan)
     return row
 
 
@@ -263,7 +276,7 @@ def main(argv=None) -> None:
     if args.append and (out / "places.csv").exists():
         with open(out / "places.csv", newline="") as f:
             for r in csv.DictReader(f):
-                rows.append({c: _parse(r[c]) for c in COLUMNS})
+                rows.append({c: _parse(r.get(c) or "nan") for c in COLUMNS})
         rows = [r for r in rows if (r["kind"], r["n_agvs"], r["follow_zones"]) not in cases]
     for kind, n, fz in cases:
         try:

@@ -28,3 +28,12 @@ def test_slope_of_a_power_law():
     # t = 2 N^1.5: log t = log 2 + 1.5 log N, the fitted slope is 1.5
     rows = [{"n_agvs": n, "end_to_end_s": 2 * n**1.5} for n in (10, 30, 100)]
     assert abs(slope(rows) - 1.5) < 1e-12
+
+
+def test_over_limits_agrees_with_the_plan_status():
+    """A plan is ``limits_exceeded`` exactly when some vehicle exceeds a_max or j_max: the
+    column counts them, the status comes from the verifier's ``limits_ok``."""
+    row = measure("jam", 6)
+    assert row["verified"]
+    assert (row["over_limits"] > 0) == (row["status"] == "limits_exceeded")
+    assert math.isnan(row["worst_excess"]) == (row["over_limits"] == 0)
