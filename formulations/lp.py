@@ -36,21 +36,27 @@ from traffic_opt.schedule import Schedule, Status
 from traffic_opt.verification import verify
 
 from . import backends
-from .backends import LinearProgram
+from .backends import LinearProgram, rows_near
+from .backends.highs_direct import LAZY_NEIGHBOURS
 from .base import Formulation
 from .checkpoints import checkpoint_rows, use_checkpoints
 from .kinematic_rows import kinematic_constraints
 from .order_search import Relaxation, search
 from .timing import bounds, objective_vector, order_constraints
 
-__all__ = ["DEFAULT_BUDGET_S", "DIAGNOSE_MAX_CONFLICTS", "LP", "ORDERINGS", "lp_time_estimate_s",
-           "order_lp"]
+__all__ = ["DEFAULT_BUDGET_S", "DIAGNOSE_MAX_CONFLICTS", "LAZY_HINT_MIN_ROWS", "LP", "ORDERINGS",
+           "lp_time_estimate_s", "order_lp"]
 
 ORDERINGS = ("improve", "heuristic")  # the values of ``LP(ordering=...)``
 DEFAULT_BUDGET_S = 0.2  # ``LP(budget_s=...)``: the order improvement's wall-clock budget
 # The infeasibility diagnosis (one LP per pairwise conflict, on dense rows) runs up to this
 # many conflicts: at 200 jam AGVs (2 million pairs) its rows alone exceeded the memory.
 DIAGNOSE_MAX_CONFLICTS = 20_000
+# ``order_lp(lazy_hint=...)`` applies from this many kinematic rows: it saves a re-solve of
+# the LP, 8 s of 17 at 300 jam AGVs (762,000 rows) but 0.1 s at 100 (91,000), where it
+# only changes which of the equally fast optima HiGHS returns (the spline smoother then
+# kept one vehicle 3.7 % over a_max).
+LAZY_HINT_MIN_ROWS = 250_000
 
 
 def lp_time_estimate_s(problem: Problem, kinematic_rows: bool) -> float:
@@ -72,6 +78,7 @@ def order_lp(
     reference_weight: float = 0.0,
     all_pairs: bool = False,
     checkpoints: bool | None = None,
+    lazy_hint: np.ndarray | None = None,
 ) -> LinearProgram:
     """The stage-1 LP for a fixed order (shared with the polish step of ``qp``/``nlp``).
 
@@ -87,6 +94,11 @@ def order_lp(
     with a fraction of the nonzeros. ``None`` (default) applies
     :func:`formulations.checkpoints.use_checkpoints` (more than 250,000 nonzeros in the
     dense rows); ``False`` the dense rows, whose every variable is a segment's ``x``.
+    The checkpoint form marks the kinematic rows lazy (``LinearProgram.lazy_rows``: the
+    ``direct`` backend adds them where a solution violates them); ``lazy_hint``, a flat
+    ``x`` near the optimum (the order search's relaxation), makes the rows it violates,
+    and their neighbours, part of the program from the start (one re-solve fewer), from
+    :data:`LAZY_HINT_MIN_ROWS` kinematic rows on.
 
     With ``kinematic`` the rows of :func:`formulations.kinematic_rows.kinematic_constraints` are
     added (vehicles without their own ``a_max`` use ``a_max_mps2``).
@@ -136,7 +148,14 @@ def order_lp(
         ak = sp.hstack([ak, sp.csr_matrix((ak.shape[0], width - n))])
     # Large programs (those of the checkpoint form) leave the kinematic rows to be added
     # where a solution violates them: 6 % of them at 300 jam AGVs (backends/highs_direct).
-    lazy = np.concatenate((np.zeros(b.size, dtype=bool), np.full(bk.size, bool(cp))))
+    lazy_k = np.full(bk.size, bool(cp))
+    if cp and lazy_hint is not None and bk.size >= LAZY_HINT_MIN_ROWS:
+        hint = np.asarray(lazy_hint, dtype=float)
+        if hint.shape == (n,) and np.all(np.isfinite(hint)):
+            ak_x = sp.csr_matrix(ak[:, :n])
+            bad = ak_x @ hint > bk + 1e-9
+            lazy_k &= ~rows_near(ak_x, bad, LAZY_NEIGHBOURS)
+    lazy = np.concatenate((np.zeros(b.size, dtype=bool), lazy_k))
     a, b = sp.vstack([a, ak]).tocsr(), np.concatenate((b, bk))
     row_lo = np.full(b.size, -np.inf)
     basic = nonbasic = None
@@ -338,17 +357,19 @@ class LP(Formulation):
         return _improve(self, problem, warm_start, reference)
 
     def solve_order(self, problem: Problem, order: np.ndarray, reference=None,
-                    order_time_s: float = 0.0, diagnose: bool | None = None) -> Schedule:
+                    order_time_s: float = 0.0, diagnose: bool | None = None,
+                    lazy_hint: np.ndarray | None = None) -> Schedule:
         """The LP (and stage 2) for the crossing order ``order`` as it is; the building
         block of :meth:`solve` (``order_time_s`` goes to ``heuristic_time_s``;
-        ``diagnose`` overrides the parameter)."""
+        ``diagnose`` overrides the parameter; ``lazy_hint`` goes to :func:`order_lp`)."""
         backend = self.backend or "direct"
         t_heur = order_time_s
         diagnose = self.diagnose if diagnose is None else diagnose
         ref = {} if reference is None else {"reference": reference.x, "fixed": reference.fixed}
         t0 = time.perf_counter()
         prog = order_lp(problem, order, kinematic=self.kinematic, a_max_mps2=self.a_max_mps2,
-                        **ref, reference_weight=0.0 if reference is None else reference.weight)
+                        **ref, reference_weight=0.0 if reference is None else reference.weight,
+                        lazy_hint=lazy_hint)
         t_model = time.perf_counter() - t0  # part of the build time, as in milp
         res = backends.solve(prog, backend, time_limit_s=self.time_limit_s, verbose=self.verbose)
         n = problem.n_segments  # a reference weight appends auxiliary variables after x
@@ -502,7 +523,8 @@ def _improve(model, problem: Problem, warm_start: Schedule | None, reference) ->
         if base is not None:
             return done(base, "warm_start", [])
         return done(model.solve_order(problem, h, reference, t_order), "heuristic", [])
-    cand = model.solve_order(problem, found.order_first, reference, t_order, diagnose=False)
+    cand = model.solve_order(problem, found.order_first, reference, t_order, diagnose=False,
+                             lazy_hint=found.x)
     good = cand.status == Status.OPTIMAL and cand.ok and verify(problem, cand).ok
     if good and base is not None:
         better = _travel(cand) <= _travel(base) * (1 + 1e-9)

@@ -187,6 +187,14 @@ class Relaxation:
         free = self._sweep(self.lower.copy())
         self.free_flow = free  # the least times without any order edge (None: infeasible)
 
+    def inverse_speeds(self, ev: Evaluation) -> np.ndarray:
+        """The flat inverse speeds ``x`` of an evaluation's entry times (per segment,
+        ``(τ_{k+1} − τ_k) / ℓ_k``)."""
+        p = self.problem
+        flat = ev.tau.ravel()[self.cell]  # flat time index -> its time
+        k = p.segment_slot
+        return (flat[k + 1] - flat[k]) / p.length_m
+
     def _sweep(self, tau: np.ndarray, rows=slice(None)) -> np.ndarray | None:
         """Close the ``rows`` of ``tau`` under the path rows (forward, to the goal,
         backward); ``None`` if a release has to move."""
@@ -297,6 +305,10 @@ class SearchResult:
     history
         ``(elapsed s, evaluations, objective, move)`` at the start and after every
         improving move (``"start"``, ``"flip"``, ``"window k"``).
+    x
+        The inverse speeds (flat, per segment) of the relaxation's least solution for
+        ``order_first`` (``None`` with it): ``lp`` takes the kinematic rows it violates
+        into a large LP from the start (:func:`formulations.lp.order_lp`, ``lazy_hint``).
     """
 
     order_first: np.ndarray | None
@@ -308,6 +320,7 @@ class SearchResult:
     time_s: float
     stopped: str
     history: tuple
+    x: np.ndarray | None = None
 
 
 class _OutOfBudget(Exception):
@@ -589,5 +602,5 @@ def search(problem: Problem, relax: Relaxation, starts: dict, *, deadline: float
     order = veh[np.arange(problem.n_conflicts), st.side]
     return SearchResult(order, st.ev.objective_s, best[0], bounds_, st.evaluations,
                         len(st.history) - 1, time.perf_counter() - t0, stopped,
-                        tuple(st.history))
+                        tuple(st.history), relax.inverse_speeds(st.ev))
 

@@ -27,6 +27,7 @@ __all__ = [
     "get",
     "register",
     "registered",
+    "rows_near",
     "solve",
     "unregister",
 ]
@@ -89,6 +90,18 @@ class LinearResult:
     message: str = ""
     extra: dict = field(default_factory=dict)
     bound: float = float("nan")  # a MIP's proven lower bound on the objective (dual bound)
+
+
+def rows_near(a: sp.csr_matrix, bad: np.ndarray, width: int) -> np.ndarray:
+    """The rows of ``a`` whose first column lies within ``width`` columns of the first
+    column of a row of the mask ``bad`` (those included): where a lazy row binds, its
+    neighbours along the same path usually do too."""
+    nnz = np.diff(a.indptr)
+    first = np.where(nnz > 0, a.indices[np.minimum(a.indptr[:-1], max(a.nnz - 1, 0))], 0)
+    mark = np.zeros(a.shape[1] + 2 * width + 2, dtype=np.int64)
+    np.add.at(mark, first[bad], 1)
+    np.add.at(mark, first[bad] + 2 * width + 1, -1)
+    return np.cumsum(mark)[first + width] > 0
 
 
 # name -> "module:function" (or the function itself, once registered as such)

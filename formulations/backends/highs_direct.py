@@ -28,7 +28,7 @@ import numpy as np
 
 from traffic_opt.schedule import Status
 
-from . import LinearProgram, LinearResult
+from . import LinearProgram, LinearResult, rows_near
 
 _STATUS = {
     highspy.HighsModelStatus.kOptimal: Status.OPTIMAL,
@@ -105,8 +105,6 @@ def _run_lazy(h: highspy.Highs, program: LinearProgram, lazy: np.ndarray, time_l
     idx = np.flatnonzero(lazy)
     al = program.a[idx].tocsr()
     lo_l, hi_l = program.row_lo[idx], program.row_hi[idx]
-    nnz = np.diff(al.indptr)
-    first_col = np.where(nnz > 0, al.indices[np.minimum(al.indptr[:-1], al.nnz - 1)], 0)
     added = np.zeros(idx.size, dtype=bool)
     inf = highspy.kHighsInf
     w = LAZY_NEIGHBOURS
@@ -124,11 +122,7 @@ def _run_lazy(h: highspy.Highs, program: LinearProgram, lazy: np.ndarray, time_l
         if rounds >= LAZY_MAX_ROUNDS:
             bad = ~added
         else:  # the lazy rows starting within w columns of a violated one
-            mark = np.zeros(program.n_variables + 2 * w + 2, dtype=np.int64)
-            np.add.at(mark, first_col[bad], 1)
-            np.add.at(mark, first_col[bad] + 2 * w + 1, -1)
-            near = np.cumsum(mark)[first_col + w] > 0
-            bad = near & ~added
+            bad = rows_near(al, bad, w) & ~added
         new = np.flatnonzero(bad)
         sub = al[new]
         h.addRows(new.size, np.where(np.isfinite(lo_l[new]), lo_l[new], -inf),

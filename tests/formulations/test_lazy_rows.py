@@ -74,3 +74,36 @@ def test_lazy_kinematic_rows_have_the_optimum_of_all_rows(seed, neighbours, monk
     assert r_lazy.extra["lazy_rows_added"] <= r_lazy.extra["lazy_rows"]
     if neighbours == 0:
         assert r_lazy.extra["lazy_rows_added"] < r_lazy.extra["lazy_rows"]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_lazy_hint_from_the_relaxation(seed, monkeypatch):
+    """The order search's least solution as ``x`` (``Relaxation.inverse_speeds``): its mean
+    travel time Σ ℓ x / N is the evaluation's value, it lies within the speed bounds, and as
+    ``lazy_hint`` it makes the kinematic rows it violates eager, with the optimum of all
+    rows unchanged."""
+    from formulations import lp as lp_module
+    from formulations.order_search import Relaxation
+    from formulations.timing import first_side
+
+    monkeypatch.setattr(lp_module, "LAZY_HINT_MIN_ROWS", 0)
+    p = random_zone_problem(seed, n_vehicles=6, n_segments=24, n_zones=6, k_range=(3, 6))
+    order = heuristic_order(p)
+    relax = Relaxation(p, kinematic=True, a_max_mps2=1.0)
+    ev = relax.evaluate(first_side(p, order))
+    if ev is None:
+        return
+    x = relax.inverse_speeds(ev)
+    assert float(p.length_m @ x) / p.n_vehicles == pytest.approx(ev.objective_s, rel=1e-12)
+    assert np.all(x >= 1 / p.v_max_mps - 1e-9) and np.all(x <= 1 / p.v_min_mps + 1e-9)
+    plain = order_lp(p, order, kinematic=True, a_max_mps2=1.0, checkpoints=True)
+    hinted = order_lp(p, order, kinematic=True, a_max_mps2=1.0, checkpoints=True, lazy_hint=x)
+    k = plain.lazy_rows
+    violated = plain.a[k] @ np.concatenate((x, np.zeros(plain.n_variables - x.size)))
+    if np.any(violated > plain.row_hi[k] + 1e-9):
+        assert hinted.lazy_rows is None or hinted.lazy_rows.sum() < k.sum()
+    full = dataclasses.replace(plain, lazy_rows=None)
+    r_hint, r_full = backends.solve(hinted, "direct"), backends.solve(full, "direct")
+    assert r_hint.status == r_full.status
+    if r_full.status == Status.OPTIMAL:
+        assert r_hint.objective == pytest.approx(r_full.objective, rel=1e-9)
