@@ -188,12 +188,9 @@ class Relaxation:
         self.free_flow = free  # the least times without any order edge (None: infeasible)
 
     def inverse_speeds(self, ev: Evaluation) -> np.ndarray:
-        """The flat inverse speeds ``x`` of an evaluation's entry times (per segment,
-        ``(τ_{k+1} − τ_k) / ℓ_k``)."""
-        p = self.problem
-        flat = ev.tau.ravel()[self.cell]  # flat time index -> its time
-        k = p.segment_slot
-        return (flat[k + 1] - flat[k]) / p.length_m
+        """The flat inverse speeds ``(τ_{k+1} − τ_k) / ℓ_k`` of an evaluation's times."""
+        flat, k = ev.tau.ravel()[self.cell], self.problem.segment_slot
+        return (flat[k + 1] - flat[k]) / self.problem.length_m
 
     def _sweep(self, tau: np.ndarray, rows=slice(None)) -> np.ndarray | None:
         """Close the ``rows`` of ``tau`` under the path rows (forward, to the goal,
@@ -347,17 +344,13 @@ class _Search:
 
     @cached_property
     def members(self) -> list:
-        enc = self.enc
-        if not enc.size:
-            return []
-        by_enc = np.argsort(enc, kind="stable")
-        cuts = np.flatnonzero(np.diff(enc[by_enc])) + 1
-        return np.split(by_enc, cuts)
+        by_enc = np.argsort(self.enc, kind="stable")
+        return np.split(by_enc, np.flatnonzero(np.diff(self.enc[by_enc])) + 1) \
+            if self.enc.size else []
 
     @cached_property
     def movable(self) -> np.ndarray:
-        n_enc = int(self.enc.max()) + 1 if self.enc.size else 0
-        fixed = np.zeros(n_enc, dtype=bool)
+        fixed = np.zeros(int(self.enc.max()) + 1 if self.enc.size else 0, dtype=bool)
         fixed[self.enc[self.relax.forced >= 0]] = True
         return ~fixed
 
