@@ -244,8 +244,7 @@ def encounters(problem: Problem) -> np.ndarray:
     order = np.argsort(pair * big + seg[:, 0, 0], kind="stable")
     # Everything below reads the sorted copies (contiguous, not C random gathers per test).
     ps = pair[order]
-    a0, a1 = seg[order, 0, 0], seg[order, 0, 1]
-    b0, b1 = seg[order, 1, 0], seg[order, 1, 1]
+    a0, a1, b0, b1 = seg.reshape(C, 4)[order].T  # one gather of whole rows
     ks = ps * big + a0
     n_cand = np.searchsorted(ks, ps * big + a1 + 1, side="right") - np.arange(C) - 1
     n_cand = np.maximum(n_cand, 0)
@@ -256,10 +255,9 @@ def encounters(problem: Problem) -> np.ndarray:
 
     # Couples of sorted neighbours (almost all of them: the tiles along a shared stretch)
     # make runs by a cumulative sum; only the few farther couples need a graph, on runs.
-    near = np.flatnonzero(n_cand > 0)
-    near = near[touch(near, near + 1)]
-    joined = np.zeros(C, dtype=bool)
-    joined[near + 1] = True
+    joined = np.zeros(C, dtype=bool)  # i touches i - 1 (shifted views, no gathers)
+    joined[1:] = ((n_cand[:-1] > 0) & (a0[:-1] <= a1[1:] + 1) & (a0[1:] <= a1[:-1] + 1)
+                  & (b0[:-1] <= b1[1:] + 1) & (b0[1:] <= b1[:-1] + 1))
     run = np.cumsum(~joined) - 1  # run label per sorted position
     far = np.flatnonzero(n_cand > 1)
     extra = n_cand[far] - 1

@@ -99,3 +99,39 @@ def test_heuristic_and_encounters_match_the_references(name):
     assert f.shape == (p.n_conflicts,)
     veh = p.conflict_vehicles
     assert np.all((f == veh[:, 0]) | (f == veh[:, 1]))
+
+
+def fcfs_reference(p, enc) -> np.ndarray:
+    """Per encounter, the side whose earliest free-flow entry over the encounter is the
+    earlier (a tie: the pair's first vehicle); a vehicle inside the zone (range from
+    segment 0), when only one is, goes first regardless."""
+    veh, seg = p.conflict_vehicles, p.conflict_segments
+    entry = p.free_flow_times()[p.conflict_time_indices()[:, :, 0]]
+    inside = seg[:, :, 0] == 0
+    best: dict = {}
+    for c in range(p.n_conflicts):
+        for s in (0, 1):
+            key = -np.inf if inside[c, s] else entry[c, s]
+            e = (int(enc[c]), s)
+            best[e] = min(best.get(e, np.inf), key)
+    out = np.empty(p.n_conflicts, dtype=int)
+    for c in range(p.n_conflicts):
+        if inside[c, 0] != inside[c, 1]:
+            side = 0 if inside[c, 0] else 1
+        else:
+            side = 1 if best[(int(enc[c]), 1)] < best[(int(enc[c]), 0)] else 0
+        out[c] = veh[c, side]
+    return out
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_encounters_and_fcfs_on_multi_vehicle_zones(seed):
+    """Random problems with zones of 3–6 occupancies (tests.kzones): the encounters are
+    the reference's partition, labelled in order of each encounter's first conflict, and
+    FCFS is the per-encounter rule evaluated conflict by conflict."""
+    p = random_zone_problem(seed, n_vehicles=6, n_segments=24, n_zones=10, k_range=(3, 6))
+    enc = encounters(p)
+    assert same_partition(enc, encounters_reference(p))
+    _, first = np.unique(enc, return_index=True)
+    assert np.all(np.diff(first) > 0)  # label e's first conflict precedes label e+1's
+    np.testing.assert_array_equal(fcfs_order(p), fcfs_reference(p, enc))
