@@ -474,8 +474,10 @@ def absorbed_by_stretches(pair, sa0, sa1, sb0, sb1, st, h):
         return np.zeros(pair.size, dtype=bool)
     sp, delta, s0, s1, w = st  # sorted by pair
     eps = 1e-6 + h
-    # Per stretch, the bounds a row's box must lie within (computed once per stretch).
-    bounds = (s0 - eps, s1 + eps, s0 + delta - eps, s1 + delta + eps, delta + w, delta - w)
+    # Per stretch, the bounds a row's box must lie within (computed once per stretch), as
+    # rows of one array: a row's six bounds are one contiguous gather, not six.
+    bounds = np.stack((s0 - eps, s1 + eps, s0 + delta - eps, s1 + delta + eps, delta + w,
+                       delta - w), axis=1)
     first = np.flatnonzero(np.concatenate(([True], sp[1:] != sp[:-1])))
     n_of = np.diff(np.append(first, sp.size))
     pos = np.minimum(np.searchsorted(sp[first], pair), first.size - 1)
@@ -483,7 +485,7 @@ def absorbed_by_stretches(pair, sa0, sa1, sb0, sb1, st, h):
     n = np.where(sp[k] == pair, n_of[pos], 0)  # and how many it has
 
     def on(k, sa0, sa1, sb0, sb1):
-        a0, a1, b0, b1, dmax, dmin = (b[k] for b in bounds)
+        a0, a1, b0, b1, dmax, dmin = bounds[k].T
         return ((sa0 >= a0) & (sa1 <= a1) & (sb0 >= b0) & (sb1 <= b1)
                 & (sb0 - sa1 <= dmax) & (sb1 - sa0 >= dmin))
 
