@@ -178,6 +178,7 @@ class MasterControl:
 
         c = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id=self.client_id)
         c.on_connect = self._on_connect
+        c.on_subscribe = self._on_subscribe
         c.on_disconnect = self._on_disconnect
         c.on_message = lambda _c, _u, msg: self.inbox.put((msg.topic, msg.payload, self.now()))
         c.reconnect_delay_set(1, 2)
@@ -198,8 +199,16 @@ class MasterControl:
             return
         base = f"{self.settings.interface}/v2/{self.settings.manufacturer}/+"
         client.subscribe([(f"{base}/state", 0), (f"{base}/connection", 1)])
-        self.connected = True
         log.info("connected to broker %s:%d", self.host, self.port)
+
+    def _on_subscribe(self, _client, _userdata, _mid, reasons, _props) -> None:
+        # connected means receiving: a state published between CONNACK and SUBACK is lost
+        failed = [r for r in reasons if r.is_failure]
+        if failed:
+            log.warning("broker %s:%d refused the subscriptions: %s", self.host, self.port,
+                        failed)
+            return
+        self.connected = True
 
     def _on_disconnect(self, _client, _userdata, _flags, reason, _props) -> None:
         self.connected = False
