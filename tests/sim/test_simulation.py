@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
 from tests.sim.traces import crossing_itineraries, zone_occupancy
+from traffic_opt.geometry.routing import shortest_route
+from traffic_opt.kinematics import rest_to_rest_time
 from traffic_opt.sim import (
     Disturbance,
     Disturbances,
@@ -86,11 +90,30 @@ def test_small_warehouse_mission_completes_each_task_once():
 
 
 def test_more_vehicles_finish_sooner():
+    """Three vehicles finish before one vehicle could, by a hand bound on the one vehicle.
+
+    One vehicle serves the four tasks in some order: from a home to the first pickup, each
+    pickup to its drop, each drop to the next pickup, every leg from rest to rest (the dwells)
+    and at least its shortest route's length, plus the 4 × (3 + 3) s of dwells. A leg of d
+    metres takes at least max(d / v_max, the jerk-limited rest-to-rest time)
+    (:func:`~traffic_opt.kinematics.rest_to_rest_time`); the bound is the least sum over the
+    24 orders and the three homes (about 172 s here; simulated, one vehicle takes 386 s).
+    """
     layout = mission_layout(3, n_aisles=6, n_loading_gates=2)
     tasks = make_tasks(layout, 4, seed=2, load_s=3.0, unload_s=3.0)
-    t1 = Simulation(layout, tasks, 1).run().mission_time_s
-    t3 = Simulation(layout, tasks, 3).run().mission_time_s
-    assert t3 < t1
+    rm = layout.roadmap
+
+    def leg(a, b):
+        d = shortest_route(rm, a, b).length_m if a != b else 0.0
+        return max(d / 1.5, float(rest_to_rest_time(d, 1.0, 2.0)))  # v_max, a_max, j_max
+
+    one_vehicle_s = 24.0 + min(
+        leg(home, tasks[o[0]].pickup)
+        + sum(leg(tasks[i].pickup, tasks[i].drop) for i in o)
+        + sum(leg(tasks[i].drop, tasks[k].pickup) for i, k in itertools.pairwise(o))
+        for home in layout.homes for o in itertools.permutations(range(4)))
+    r = Simulation(layout, tasks, 3).run()
+    assert r.completed and r.mission_time_s < one_vehicle_s
 
 
 def test_monitor_geometry_and_deadlock():
