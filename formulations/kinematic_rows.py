@@ -38,16 +38,19 @@ __all__ = [
 MIN_JERK_ACCEL_SHARE = 4.0 / (10.0 / np.sqrt(3.0))
 
 
-def speed_ratio(a_max_mps2: float, v_max_mps: np.ndarray, length_m: np.ndarray) -> np.ndarray:
+def speed_ratio(a_max_mps2: float, v_max_mps: np.ndarray, length_m: np.ndarray,
+                share: float = MIN_JERK_ACCEL_SHARE) -> np.ndarray:
     """Largest admissible ratio ρ between the speeds of two consecutive segments.
 
     Changing speed from v to v/ρ (or back) over a distance ℓ needs an acceleration of at
     least |v² − v²/ρ²| / (2ℓ) ≤ v_max² (1 − 1/ρ²) / (2ℓ). Keeping that below a = share·a_max
     gives ρ = 1 / sqrt(1 − 2 a ℓ / v_max²), and no limit (∞) when 2 a ℓ ≥ v_max², i.e. when a
     full stop fits within ℓ. ℓ is the shorter of the two segments (the change is spread over
-    about one segment length around their common boundary).
+    about one segment length around their common boundary). ``share`` is the min-jerk share
+    by default (what ``spline``, which keeps every segment time, needs); ``zone_spline``
+    lets the boundaries between zones float and stays within a_max with ``share = 1``.
     """
-    a = MIN_JERK_ACCEL_SHARE * a_max_mps2
+    a = share * a_max_mps2
     q = 1.0 - 2.0 * a * length_m / v_max_mps**2
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(q > 0, 1.0 / np.sqrt(q), np.inf)
@@ -262,7 +265,7 @@ KINEMATIC_PARTS = ("ratio", "notch", "ends")  # the row families of kinematic_co
 
 def kinematic_constraints(
     problem: Problem, a_max_default_mps2: float | None = None,
-    parts: tuple[str, ...] = KINEMATIC_PARTS,
+    parts: tuple[str, ...] = KINEMATIC_PARTS, ratio_share: float = MIN_JERK_ACCEL_SHARE,
 ) -> tuple[sp.csr_matrix, np.ndarray]:
     """Linear sufficient-for-drivability rows ``A x ≤ b`` (issue 6), per vehicle with a_max.
 
@@ -283,7 +286,9 @@ def kinematic_constraints(
       its length, and no ratio or dip row spans a node.
 
     Vehicles without ``a_max_mps2`` use ``a_max_default_mps2``; if that is ``None`` too they
-    get no rows. ``parts`` picks the families (``"ratio"``, ``"notch"``, ``"ends"``: the
+    get no rows. ``ratio_share`` is the share of a_max the ratio rows allow (see
+    :func:`speed_ratio`; the start and end rows keep the min-jerk shares). ``parts`` picks
+    the families (``"ratio"``, ``"notch"``, ``"ends"``: the
     start and end rows); all by default, fewer only to measure what each costs
     (``python -m benchmarks.drivability --decompose``). The rows come vehicle by vehicle,
     in the order of this list; the construction is vectorised over all segments of all
@@ -310,7 +315,7 @@ def kinematic_constraints(
     # ratio rows on every boundary (k, k+1) of a vehicle with a limit
     k = np.flatnonzero((veh[1:] == veh[:-1]) & np.isfinite(a_max[veh[:-1]]) & ~rest[1:-1])
     rho = speed_ratio(a_max[veh[k]], np.maximum(vmax[k], vmax[k + 1]),
-                      np.minimum(ell[k], ell[k + 1]))
+                      np.minimum(ell[k], ell[k + 1]), ratio_share)
     keep = np.isfinite(rho) & ("ratio" in parts)
     k, rho = k[keep], rho[keep]
     m = k.size

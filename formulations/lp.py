@@ -39,7 +39,7 @@ from . import backends
 from .backends import LinearProgram
 from .base import Formulation
 from .checkpoints import checkpoint_rows, use_checkpoints
-from .kinematic_rows import kinematic_constraints
+from .kinematic_rows import MIN_JERK_ACCEL_SHARE, kinematic_constraints
 from .order_search import Relaxation, search
 from .timing import bounds, objective_vector, order_constraints
 
@@ -67,6 +67,7 @@ def order_lp(
     *,
     kinematic: bool = False,
     a_max_mps2: float | None = None,
+    ratio_share: float = MIN_JERK_ACCEL_SHARE,
     reference: np.ndarray | None = None,
     fixed: np.ndarray | None = None,
     reference_weight: float = 0.0,
@@ -89,7 +90,8 @@ def order_lp(
     dense rows); ``False`` the dense rows, whose every variable is a segment's ``x``.
 
     With ``kinematic`` the rows of :func:`formulations.kinematic_rows.kinematic_constraints` are
-    added (vehicles without their own ``a_max`` use ``a_max_mps2``).
+    added (vehicles without their own ``a_max`` use ``a_max_mps2``; the ratio rows allow
+    ``ratio_share`` of a_max).
 
     ``reference`` (flat, NaN where there is none) is a plan the receding-horizon TMS keeps
     feasible and preferred (the previous plan's continuation, see ``TMS(continuation=True)``):
@@ -115,7 +117,7 @@ def order_lp(
     lo, hi = bounds(problem)
     c = objective_vector(problem)
     if kinematic:
-        ak, bk = kinematic_constraints(problem, a_max_mps2)
+        ak, bk = kinematic_constraints(problem, a_max_mps2, ratio_share=ratio_share)
     else:
         ak, bk = sp.csr_matrix((0, n)), np.zeros(0)
     xr = None if reference is None else np.asarray(reference, dtype=float)
@@ -225,6 +227,13 @@ class LP(Formulation):
     a_max_mps2
         Acceleration limit for vehicles that carry none (only with ``kinematic``): with it,
         every vehicle gets rows.
+    ratio_share
+        Share of a_max the ratio rows between consecutive speeds allow (only with
+        ``kinematic``; see :func:`formulations.kinematic_rows.speed_ratio`). The default,
+        the min-jerk share 0.69, is what the ``spline`` smoother needs; ``1.0`` with the
+        ``zone_spline`` smoother stayed within the limits on the warehouse scenarios with
+        a 0.6–1.8 % shorter mean travel time (``python -m benchmarks.drivability
+        --zones``).
     diagnose
         For an infeasible order, find the zones that make it so (an IIS by deletion, in
         ``schedule.diagnosis``; seconds on large problems, and skipped, as the message
@@ -275,6 +284,7 @@ class LP(Formulation):
         epsilon: float = 0.01,
         kinematic: bool = True,
         a_max_mps2: float | None = None,
+        ratio_share: float = MIN_JERK_ACCEL_SHARE,
         diagnose: bool = True,
         ordering: str = "improve",
         budget_s: float | None = DEFAULT_BUDGET_S,
@@ -287,6 +297,7 @@ class LP(Formulation):
         self.epsilon = epsilon
         self.kinematic = kinematic
         self.a_max_mps2 = a_max_mps2
+        self.ratio_share = ratio_share
         self.diagnose = diagnose
         self.ordering = ordering
         self.budget_s = budget_s
@@ -342,6 +353,7 @@ class LP(Formulation):
         ref = {} if reference is None else {"reference": reference.x, "fixed": reference.fixed}
         t0 = time.perf_counter()
         prog = order_lp(problem, order, kinematic=self.kinematic, a_max_mps2=self.a_max_mps2,
+                        ratio_share=self.ratio_share,
                         **ref, reference_weight=0.0 if reference is None else reference.weight)
         t_model = time.perf_counter() - t0  # part of the build time, as in milp
         res = backends.solve(prog, backend, time_limit_s=self.time_limit_s, verbose=self.verbose)
@@ -387,7 +399,8 @@ class LP(Formulation):
             if reference is not None and reference.weight > 0:
                 # stage 2 keeps the reference's rows, not its tie-break
                 stage1 = order_lp(problem, order, kinematic=self.kinematic,
-                                  a_max_mps2=self.a_max_mps2, **ref)
+                                  a_max_mps2=self.a_max_mps2,
+                                  ratio_share=self.ratio_share, **ref)
             # The solver may exceed the budget row by its tolerance (~1e-7 relative): ask for
             # 1e-6 relative less, and keep stage 1 if the answer still overshoots.
             stage2 = _variation_lp(

@@ -246,6 +246,8 @@ def smooth(schedule: Schedule, smoother="spline", **options) -> Plan:
     t0 = time.perf_counter()
     result = model.smooth(schedule)
     elapsed = time.perf_counter() - t0
+    if result.schedule is not None:  # retimed between the zone boundaries (zone_spline)
+        schedule = result.schedule
     draft = Plan(
         schedule,
         result.trajectories,

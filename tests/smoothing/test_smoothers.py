@@ -42,7 +42,7 @@ def make_schedule(seed=0, n_vehicles=4, n_segments=12, wait_share=0.15, v0=0.0, 
 
 
 def test_registry():
-    assert smoothing.available() == ["none", "paper", "spline"]
+    assert smoothing.available() == ["none", "paper", "spline", "zone_spline"]
     assert smoothing.get("paper") is PaperSmoother
     assert smoothing.get("spline") is SplineSmoother
     with pytest.raises(KeyError, match="known: none, paper, spline"):

@@ -2,12 +2,14 @@
 
 >>> from traffic_opt import smoothing
 >>> smoothing.available()
-['none', 'paper', 'spline']
+['none', 'paper', 'spline', 'zone_spline']
 >>> paper = smoothing.get("paper")()
 
 ``paper`` chains FixFix / three-phase quintics segment by segment (paper §IV); ``spline``
 chooses the boundary velocities and accelerations jointly (a QP, beyond the paper); ``none``
-is the raw piecewise-linear ``s(t)`` of the Step-1 speeds. Entries are imported lazily.
+is the raw piecewise-linear ``s(t)`` of the Step-1 speeds; ``zone_spline`` is ``spline``
+keeping only the zone-boundary times (it retimes the other boundaries: the result's
+``schedule``). Entries are imported lazily.
 
 ``smoother.smooth(schedule)`` returns a :class:`SmootherResult` (the trajectories, the
 smoother's info, whether it timed out, whether the trajectories are continuous);
@@ -37,6 +39,7 @@ _registry = Registry(
         "paper": "traffic_opt.smoothing.paper:PaperSmoother",
         "spline": "traffic_opt.smoothing.spline:SplineSmoother",
         "none": "traffic_opt.smoothing.linear:NoSmoother",
+        "zone_spline": "traffic_opt.smoothing.zone_spline:ZoneSplineSmoother",
     },
 )
 

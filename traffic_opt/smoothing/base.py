@@ -31,12 +31,18 @@ class SmootherResult:
     continuous
         Whether s, v and a are continuous along the trajectories (the verifier then checks
         the jumps at the knots and the boundary states).
+    schedule
+        ``None``: the trajectories keep every segment entry time of the input schedule.
+        Otherwise the schedule whose entry times they keep instead (``zone_spline``
+        retimes the boundaries that start or end no zone occupancy): the plan is built and
+        verified on it.
     """
 
     trajectories: tuple[Trajectory, ...]
     info: Any = None
     timed_out: bool = False
     continuous: bool = True
+    schedule: Schedule | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "trajectories", tuple(self.trajectories))

@@ -29,7 +29,50 @@ from .paper import paper_pieces
 from .spline_choice import SplineInfo, choose
 from .spline_qp import optimise
 
-__all__ = ["SplineInfo", "SplineSmoother"]
+__all__ = ["SplineInfo", "SplineSmoother", "fleet_coefficients"]
+
+
+def fleet_coefficients(pieces, vidx, vehicles, paper_cost, a_max, j_max, options, deadline):
+    """The fleet QP of the vehicles ``vidx`` on the knots of ``pieces``, retried vehicle by
+    vehicle if it fails.
+
+    ``pieces`` are the paper's pieces (or a relabelling of their segments, see
+    :mod:`.zone_spline`); ``paper_cost``, ``a_max`` and ``j_max`` are per vehicle of
+    ``vidx``; ``options`` the keyword arguments of :func:`.spline_qp.optimise` (without
+    ``deadline``). Returns ``(coeffs, ok, relaxed, elapsed, rounds, timed_out)``: the
+    coefficients of the pieces of ``vidx`` (concatenated in that order; zeros where a
+    vehicle's QP failed), then per vehicle of ``vidx`` whether its QP was solved, whether its
+    limits were relaxed, the time and the number of solves that served it, and whether the
+    rounds stopped at ``deadline``.
+    """
+    V = vidx.size
+    offs = pieces.offsets
+    t_start = time.perf_counter()
+    res = optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, deadline=deadline,
+                   **options)
+    timed_out = res.timed_out
+    elapsed = np.full(V, time.perf_counter() - t_start)
+    rounds = np.full(V, res.rounds)
+    if res.coeffs is not None:
+        return res.coeffs, np.ones(V, dtype=bool), res.relaxed, elapsed, rounds, timed_out
+    counts = offs[vidx + 1] - offs[vidx]
+    sub = np.concatenate(([0], np.cumsum(counts)))
+    coeffs = np.zeros((int(sub[-1]), pieces.coeffs.shape[1]))
+    ok = np.zeros(V, dtype=bool)
+    relaxed = np.zeros(V, dtype=bool)
+    for n, i in enumerate(vidx):  # retry every vehicle alone
+        t_i = time.perf_counter()
+        if deadline is not None and t_i >= deadline:
+            timed_out = True
+            break  # the others keep the paper's trajectory
+        r1 = optimise(pieces, np.array([i]), vehicles, paper_cost[[n]], a_max[[n]],
+                      j_max[[n]], deadline=deadline, **options)
+        elapsed[n] += time.perf_counter() - t_i
+        rounds[n] += r1.rounds
+        timed_out = timed_out or r1.timed_out
+        if r1.coeffs is not None:
+            coeffs[sub[n] : sub[n + 1]], ok[n], relaxed[n] = r1.coeffs, True, r1.relaxed[0]
+    return coeffs, ok, relaxed, elapsed, rounds, timed_out
 
 
 class SplineSmoother(Smoother):
@@ -89,62 +132,46 @@ class SplineSmoother(Smoother):
 
     # ---- public ----------------------------------------------------------------------------
 
-    def smooth(self, schedule) -> SmootherResult:
-        """The trajectories, one :class:`SplineInfo` per vehicle, and the time-out flag."""
+    def check_options(self) -> None:
+        """Raise ``ValueError`` for an unknown solver or a bad ``time_limit_s``."""
         if self.solver not in ("clarabel", "osqp"):
             raise ValueError(f"unknown solver {self.solver!r}; use 'clarabel' or 'osqp'")
         if self.time_limit_s is not None and not (
                 isinstance(self.time_limit_s, (int, float)) and self.time_limit_s > 0):
             raise ValueError(f"time_limit_s must be None or > 0, got {self.time_limit_s!r}")
+
+    def fleet_inputs(self, schedule):
+        """``(pieces, a_max, j_max, h, paper_cost, options)`` of the fleet QP: the paper's
+        pieces, the limits per vehicle (``nan`` where none, or all without ``limits``),
+        every piece's duration, the paper's ``∫ j²`` per vehicle and the keyword arguments
+        of :func:`.spline_qp.optimise`."""
         pieces, _ = paper_pieces(schedule)
-        p = schedule.problem
-        vehicles = p.vehicles
+        vehicles = schedule.problem.vehicles
         V = len(vehicles)
-        nan = np.nan
 
         def lim(attr):
             if not self.limits:
-                return np.full(V, nan)
-            return np.array([nan if getattr(v, attr) is None else getattr(v, attr)
+                return np.full(V, np.nan)
+            return np.array([np.nan if getattr(v, attr) is None else getattr(v, attr)
                              for v in vehicles], dtype=float)
 
-        a_max, j_max = lim("a_max_mps2"), lim("j_max_mps3")
         h_all = np.diff(np.append(pieces.knots_s, 0.0))
         h_all[pieces.offsets[1:] - 1] = pieces.t_end_s - pieces.knots_s[pieces.offsets[1:] - 1]
         paper_cost = np.add.reduceat(piece_jerk_cost(pieces.coeffs, h_all), pieces.offsets[:-1])
-
         options = {"subdivisions": self.subdivisions,
                    "limit_subdivisions": self.limit_subdivisions, "solver": self.solver}
+        return pieces, lim("a_max_mps2"), lim("j_max_mps3"), h_all, paper_cost, options
+
+    def smooth(self, schedule) -> SmootherResult:
+        """The trajectories, one :class:`SplineInfo` per vehicle, and the time-out flag."""
+        self.check_options()
+        pieces, a_max, j_max, h_all, paper_cost, options = self.fleet_inputs(schedule)
+        vehicles = schedule.problem.vehicles
+        V = len(vehicles)
         t_start = time.perf_counter()
         deadline = None if self.time_limit_s is None else t_start + float(self.time_limit_s)
-        vidx = np.arange(V)
-        res = optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, deadline=deadline,
-                       **options)
-        timed_out = res.timed_out
-        elapsed = np.full(V, time.perf_counter() - t_start)
-        rounds = np.full(V, res.rounds)
-        if res.coeffs is None:  # retry every vehicle alone
-            coeffs = np.zeros_like(pieces.coeffs)
-            ok = np.zeros(V, dtype=bool)
-            relaxed = np.zeros(V, dtype=bool)
-            for i in range(V):
-                t_i = time.perf_counter()
-                if deadline is not None and t_i >= deadline:
-                    timed_out = True
-                    break  # the others keep the paper's trajectory
-                r1 = optimise(
-                    pieces, np.array([i]), vehicles, paper_cost[[i]], a_max[[i]], j_max[[i]],
-                    deadline=deadline, **options,
-                )
-                elapsed[i] += time.perf_counter() - t_i
-                rounds[i] += r1.rounds
-                timed_out = timed_out or r1.timed_out
-                if r1.coeffs is not None:
-                    a, b = pieces.offsets[i], pieces.offsets[i + 1]
-                    coeffs[a:b], ok[i], relaxed[i] = r1.coeffs, True, r1.relaxed[0]
-        else:
-            coeffs, relaxed = res.coeffs, res.relaxed
-            ok = np.ones(V, dtype=bool)
+        coeffs, ok, relaxed, elapsed, rounds, timed_out = fleet_coefficients(
+            pieces, np.arange(V), vehicles, paper_cost, a_max, j_max, options, deadline)
         info, out = choose(
             pieces, h_all, coeffs, ok, relaxed, vehicles, paper_cost, a_max, j_max, elapsed,
             rounds,

@@ -3,8 +3,8 @@
 The QP of several vehicles is block diagonal (they share no unknowns), built and solved on
 the flat piece arrays of :class:`~traffic_opt.smoothing.paper.Pieces`. :func:`optimise` runs
 the constraint generation (rows added where the last solution violates them), :class:`FleetQP`
-holds the cost and assembles the rows, :func:`solve_qp` calls Clarabel (or OSQP). The
-design and the measurements behind it are in ``docs/spline.md``.
+holds the cost and assembles the rows, :func:`solve_qp` (:mod:`.spline_solve`) calls
+Clarabel (or OSQP). The design and the measurements behind it are in ``docs/spline.md``.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import scipy.sparse.linalg as spla
 from ..polynomials import bernstein_matrix, bernstein_values, power_scale
 from . import fixfix
 from .paper import Pieces
+from .spline_solve import solve_qp
 
 __all__ = ["FleetQP", "FleetSolution", "RowGroup", "optimise", "solve_qp"]
 
@@ -29,9 +30,8 @@ _V_SLACK = 1e-12  # Bernstein coefficients of v may be this negative (rounding o
 _PENALTY = 1e4  # W: price of a relative excess over a limit, in units of the paper's ∫ j²
 _RELAXED_RTOL = 1e-7  # an excess above this share of the limit means "limits_relaxed"
 # Rows are added one Bernstein coefficient at a time (only the violated ones; whole pieces
-# would triple the rows of the typical QP). For a vehicle already over a limit, whole pieces
-# plus this many neighbours on each side are added instead (see :func:`optimise`).
-_NEIGHBOURS = 2
+# would triple the rows of the typical QP); for a vehicle over a limit, whole pieces plus
+_NEIGHBOURS = 2  # this many neighbours on each side (see :func:`optimise`)
 _EXCESS_RTOL = 1e-4  # a minimised excess is resolved to this share of the limit
 
 
@@ -289,7 +289,9 @@ class FleetQP:
                           self.M[pieces])
             R = R[kk, ri]  # (rows, 6) on the local dofs
             pc = pieces[kk]
-            b = g.bound[pa][kk] - np.einsum("rj,rj->r", R, self.lfix[pc])
+            # (rows on s itself: the local positions are relative to self.ref)
+            b = g.bound[pa][kk] - np.einsum("rj,rj->r", R, self.lfix[pc]) - (
+                g.sign * self.ref[pc] if g.der == 0 else 0.0)
             li = self.lidx[pc]
             r, j = np.nonzero(li >= 0)
             rr.append(m + r)
@@ -404,7 +406,6 @@ class FleetQP:
         return S, Pt, qt, back
 
 
-
 @dataclass(frozen=True, eq=False)
 class FleetSolution:
     """What :func:`optimise` found.
@@ -429,7 +430,7 @@ class FleetSolution:
 
 
 def optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, *, subdivisions,
-             limit_subdivisions, solver, deadline=None) -> FleetSolution:
+             limit_subdivisions, solver, deadline=None, knot_rows=None) -> FleetSolution:
     """Constraint generation on the fleet QP of the vehicles ``vidx``.
 
     Parameters
@@ -446,6 +447,9 @@ def optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, *, subdivisions,
     deadline
         ``time.perf_counter()`` seconds: the rounds stop there with the last round's
         solution (a relaxation: :func:`.spline_choice.choose` checks it exactly).
+    knot_rows
+        ``None`` or ``[(sign, pk, S)]``: ``sign · s ≤ sign · S`` on the pieces ``pk`` (flat
+        in ``pieces``), hard rows as ``v ≥ 0`` (:mod:`.zone_spline`'s position bounds).
 
     Returns
     -------
@@ -475,6 +479,10 @@ def optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, *, subdivisions,
             for sg in (1.0, -1.0):
                 groups.append(RowGroup(der, sg, key, m, pk, lim[qp.pveh[pk]],
                                        np.zeros((pk.size, m * (6 - der)), dtype=bool)))
+    for sg, pk, pos in knot_rows or ():  # the pieces of vidx (qp.sel, sorted) get rows
+        on = np.isin(pk, qp.sel)
+        pk, pos = np.searchsorted(qp.sel, pk[on]), sg * np.asarray(pos, dtype=float)[on]
+        groups.append(RowGroup(0, sg, None, 1, pk, pos, np.zeros((pk.size, 6), dtype=bool)))
     x = qp.stationary()
     rounds, timed_out = 1, False
     if x is None:
@@ -485,10 +493,10 @@ def optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, *, subdivisions,
         grew = False
         vals = {}  # the a / j groups of both signs share their Bernstein values
         for g in groups:
-            if (g.der, g.m) not in vals:
+            if (g.der, g.m, id(g.pk)) not in vals:
                 b = bernstein_values(coeffs[g.pk], qp.scale(g.der)[g.pk], g.der, g.m)
-                vals[g.der, g.m] = b, b.max(axis=0), b.min(axis=0)
-            b, bmax, bmin = vals[g.der, g.m]
+                vals[g.der, g.m, id(g.pk)] = b, b.max(axis=0), b.min(axis=0)
+            b, bmax, bmin = vals[g.der, g.m, id(g.pk)]
             if g.key is None:
                 allowed, tol = g.bound, 1e-9
             else:
@@ -538,62 +546,3 @@ def optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, *, subdivisions,
         with np.errstate(invalid="ignore"):
             relaxed |= qp.excess(x, key) > _RELAXED_RTOL * np.nan_to_num(lim, nan=np.inf)
     return FleetSolution(qp.coefficients(x), relaxed, rounds, timed_out)
-
-
-
-def solve_qp(P, q, A, b, solver: str, deadline: float | None = None):
-    """min ½xᵀPx + qᵀx s.t. Ax ≤ b (``P`` upper triangle); the solution or None (also when
-    the ``deadline``, in ``time.perf_counter()`` seconds, has passed)."""
-    if solver == "clarabel":
-        import clarabel
-
-        cones = [clarabel.NonnegativeConeT(A.shape[0])]
-        # First without iterative refinement of the KKT solves, which takes about half the
-        # time; the result is held to the same tolerances (Clarabel's termination test uses
-        # residuals computed from the iterates, not from the linear solves). The static
-        # regularisation is then lowered (1e-8 → 1e-10), else the unrefined directions
-        # stall short of 1e-10 on the large relaxed QPs. A solve that does not reach
-        # "Solved" that way is repeated with Clarabel's defaults (refinement on).
-        usable = None  # an "AlmostSolved" fast pass, kept in case the refined one runs out
-        for fast in (True, False):
-            settings = clarabel.DefaultSettings()
-            settings.verbose = False
-            settings.tol_gap_abs = settings.tol_gap_rel = 1e-10
-            settings.tol_feas = 1e-10
-            if fast:
-                settings.iterative_refinement_enable = False
-                settings.static_regularization_constant = 1e-10
-            if deadline is not None:
-                left = deadline - time.perf_counter()
-                if left <= 0:
-                    break
-                settings.time_limit = left
-            sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
-            if sol.status == clarabel.SolverStatus.Solved:
-                return np.array(sol.x)
-            if sol.status == clarabel.SolverStatus.AlmostSolved:
-                usable = np.array(sol.x)
-        return usable
-    import osqp
-
-    left = None if deadline is None else deadline - time.perf_counter()
-    if left is not None and left <= 0:
-        return None
-    m = osqp.OSQP()
-    m.setup(
-        P,
-        q,
-        A,
-        np.full(A.shape[0], -np.inf),
-        b,
-        verbose=False,
-        eps_abs=1e-9,
-        eps_rel=1e-9,
-        max_iter=20000,
-        polishing=True,
-        **({} if left is None else {"time_limit": left}),
-    )
-    r = m.solve(raise_error=False)
-    if r.info.status_val not in (1, 2):
-        return None
-    return np.asarray(r.x)

@@ -1,0 +1,335 @@
+"""The ``zone_spline`` smoother: the ``spline`` QP that keeps only the zone-boundary times.
+
+Method
+------
+The ``spline`` smoother keeps every segment entry time ``τ_k``: ``s(τ_k)`` is the arc length
+at the start of segment ``k``. The collision-free guarantee needs far less: a vehicle must
+be before a zone until its planned entry and past it by its planned exit. So here only the
+*kept* boundaries keep their position at their knot time: the path start and end, the rest
+nodes (at rest, ``v = a = 0``) and every boundary where one of the vehicle's zone
+occupancies starts or ends (``Conflict.segments``). At the other segment boundaries the
+position at the knot is an unknown of the same convex QP (its knots and their times are the
+``spline``'s), so the trajectory may pass such a boundary earlier or later than the schedule
+said. The QP is the ``spline``'s on a relabelling of the paper's pieces: the segments
+between two kept boundaries form one stretch, whose inner boundaries are free knots, as the
+three-phase knots inside a segment are for ``spline``.
+
+The smoothed trajectory's passage time at every boundary (the root of ``s(t) = S_k``; ``s``
+is nondecreasing since ``v ≥ 0`` is certified exactly) then gives the plan's schedule: the
+speeds ``ℓ_k / (τ'_{k+1} − τ'_k)``, whose entry times are ``τ'``. The kept boundaries'
+``τ'`` are the input schedule's ``τ`` exactly, so every zone occupancy, every crossing order
+and every arrival time is the input schedule's, and so is the mean travel time.
+
+Guarantees
+----------
+* Every returned plan's trajectory of a vehicle passes each of its zone-boundary positions
+  exactly at the input schedule's time of that boundary, and ``v ≥ 0`` throughout: before
+  its planned entry a vehicle is not past the zone's entry, after its planned exit it is
+  past the zone's exit. The zone intervals are therefore those of the input schedule, which
+  :func:`traffic_opt.verify` re-checks from the returned schedule (with the plane distance
+  in geometric problems).
+* A vehicle is retimed only if its retimed speeds lie within its segments' ``[v_min,
+  v_max]`` (the schedule's bounds, which the verifier checks) and its trajectory is at
+  least as good as what ``spline`` gives it with every ``τ_k`` kept (within the limits, or
+  a smaller excess). Every other vehicle gets the ``spline`` result with its ``τ_k`` kept.
+  With ``time_limit_s`` both QPs share the budget.
+* The returned :class:`~traffic_opt.smoothing.SmootherResult` carries the retimed schedule
+  (``schedule``); :func:`traffic_opt.smooth` verifies the plan against it.
+
+What the freedom buys is measured, not proven: with the LP's ratio rows at the whole
+``a_max`` (``LP(ratio_share=1.0)``) the warehouse scenarios stay within ``a_max`` and
+``j_max`` where ``spline`` needs the 0.69 min-jerk share (``python -m
+benchmarks.drivability --decompose``; see ``docs/spline.md``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from ..polynomials import poly_eval
+from .base import SmootherResult
+from .paper import Pieces
+from .spline import SplineSmoother, fleet_coefficients
+from .spline_choice import choose
+
+__all__ = ["BEFORE", "FREE", "KEPT", "PASSED", "ZoneSplineSmoother", "boundary_codes", "knot_rows",
+           "passage_times", "stretch_labels"]
+
+# Retimed speeds must lie within the bounds to this relative margin, a thousandth of the
+# verifier's (verification.REL_TOL, 1e-9).
+_BOUND_RTOL = 1e-12
+# A speed within this share of its bound is at the bound (boundary_codes).
+_TIGHT_RTOL = 1e-6
+# Passes that keep every boundary of the stretches whose retimed speeds are out of bounds.
+_REPAIRS = 2
+
+
+FREE, PASSED, BEFORE, KEPT = 0, 1, 2, 3  # boundary codes (PASSED | BEFORE == KEPT)
+
+
+def boundary_codes(problem, speed_mps: np.ndarray | None = None, *,
+                   zones_exact: bool = True) -> tuple[np.ndarray, ...]:
+    """Per vehicle, one code per boundary ``0 … n_segments``: what its time must keep.
+
+    ``KEPT``: the trajectory is at the boundary at its schedule time τ (the path ends, the
+    rest nodes, and the zone entries and exits with ``zones_exact``). ``PASSED``: it is at or
+    past the boundary at τ (its passage τ' ≤ τ); ``BEFORE``: at or before it (τ' ≥ τ);
+    ``FREE``: anything. Without ``zones_exact`` a zone entry is ``BEFORE`` and an exit
+    ``PASSED``, so the occupancy can only shrink within the schedule's interval.
+
+    With the schedule's ``speed_mps``, a segment at ``v_max`` gets ``PASSED`` at its entry
+    and ``BEFORE`` at its exit (it cannot be traversed faster), one at ``v_min`` the
+    reverse: its retimed mean speed stays within its bounds. A boundary with both is
+    ``KEPT``. (Without this, smoothing a ramp onto a stretch at ``v_max`` pushed the mean
+    speeds of the next segments 0.1–5 % over v_max: measured on the warehouse scenarios.)
+    """
+    codes = [np.zeros(v.n_segments + 1, dtype=int) for v in problem.vehicles]
+    for c, v in zip(codes, problem.vehicles):
+        c[[0, -1]] = KEPT
+        c[v.stop_boundaries] = KEPT
+    index = {vid: i for i, vid in enumerate(problem.vehicle_ids)}
+    for z in problem.conflicts:
+        for vid, (first, last) in zip(z.vehicles, z.segments):
+            c = codes[index[vid]]
+            c[first] |= KEPT if zones_exact else BEFORE
+            c[last + 1] |= KEPT if zones_exact else PASSED
+    if speed_mps is not None:
+        v = np.asarray(speed_mps, dtype=float)
+        local = np.arange(problem.n_segments) - problem.offsets[problem.segment_vehicle]
+        veh = problem.segment_vehicle
+        for tight, entry, exit_ in (
+                (v >= problem.v_max_mps * (1 - _TIGHT_RTOL), PASSED, BEFORE),
+                (v <= problem.v_min_mps * (1 + _TIGHT_RTOL), BEFORE, PASSED)):
+            for k in np.flatnonzero(tight):
+                c = codes[veh[k]]
+                c[local[k]] |= entry
+                c[local[k] + 1] |= exit_
+    return tuple(codes)
+
+
+def stretch_labels(problem, codes: tuple[np.ndarray, ...]) -> np.ndarray:
+    """Per flat segment, the flat index of the first segment of its stretch: the segments
+    from one ``KEPT`` boundary to the next share a label."""
+    lab = np.empty(problem.n_segments, dtype=int)
+    for i, v in enumerate(problem.vehicles):
+        o, k, kept = int(problem.offsets[i]), np.arange(v.n_segments), _kept(codes[i])
+        lab[o : o + v.n_segments] = o + kept[np.searchsorted(kept, k, side="right") - 1]
+    return lab
+
+
+def knot_rows(problem, codes: tuple[np.ndarray, ...], vidx: np.ndarray, segment: np.ndarray):
+    """The position rows of the ``PASSED`` and ``BEFORE`` boundaries of the vehicles
+    ``vidx``, as :func:`.spline_qp.optimise` takes them, on pieces whose flat segments are
+    ``segment`` (nondecreasing): ``s ≥ S`` on the piece that starts at a ``PASSED``
+    boundary, ``s ≤ S`` on the piece that ends at a ``BEFORE`` one (with ``v ≥ 0`` both are
+    the condition at the boundary's knot)."""
+    out = []
+    for code, sign, side in ((PASSED, -1.0, "left"), (BEFORE, 1.0, "right")):
+        pk, pos = [], []
+        for i in vidx:
+            b = np.flatnonzero(codes[i] == code)
+            seg = problem.offsets[i] + b - (1 if code == BEFORE else 0)
+            p = np.searchsorted(segment, seg, side=side) - (1 if code == BEFORE else 0)
+            pk.append(p)
+            pos.append(problem.vehicles[i].segment_start_m[b])
+        if pk:
+            out.append((sign, np.concatenate(pk), np.concatenate(pos)))
+    return out
+
+
+def passage_times(knots_s: np.ndarray, coeffs: np.ndarray, positions_m: np.ndarray,
+                  iterations: int = 80) -> np.ndarray:
+    """Times at which a nondecreasing piecewise polynomial ``s(t)`` reaches ``positions_m``.
+
+    ``knots_s`` ``(P+1,)`` and ``coeffs`` ``(P, d)`` (ascending, local time) are one
+    trajectory; ``positions_m`` lie within its range. The piece is found by the pieces'
+    start positions, then the root of ``s(t) − S`` in it by bisection (``s`` is monotone, so
+    bisection cannot miss it; 80 halvings reach the rounding of the piece's duration). On a
+    stretch at rest exactly at ``S`` any time of the stretch is a root.
+    """
+    s0 = coeffs[:, 0]
+    j = np.clip(np.searchsorted(s0, positions_m, side="right") - 1, 0, s0.size - 1)
+    c, lo, hi = coeffs[j], np.zeros(j.size), np.diff(knots_s)[j]
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        below = poly_eval(c, mid) < positions_m
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    return knots_s[j] + 0.5 * (lo + hi)
+
+
+class ZoneSplineSmoother(SplineSmoother):
+    """``spline`` with only the zone-boundary, rest-node and path-end times kept.
+
+    Parameters
+    ----------
+    zones_exact
+        Keep every zone entry and exit time exactly (default); ``False``: only as bounds
+        (at or before the entry at its time, at or past the exit at its time), see
+        :func:`boundary_codes`.
+    subdivisions, limits, limit_subdivisions, solver, time_limit_s
+        As in :class:`~traffic_opt.smoothing.spline.SplineSmoother`.
+
+    Notes
+    -----
+    The result's ``schedule`` is the retimed schedule the trajectories keep (see the module
+    docstring for the guarantees); ``info`` has one ``SplineInfo`` per vehicle, from the QP
+    whose trajectory the vehicle got.
+    """
+
+    name = "zone_spline"
+    continuous = True
+
+    def __init__(
+        self,
+        *,
+        zones_exact: bool = True,
+        subdivisions: int = 4,
+        limits: bool = True,
+        limit_subdivisions: int = 8,
+        solver: str = "clarabel",
+        time_limit_s: float | None = None,
+    ):
+        super().__init__(subdivisions=subdivisions, limits=limits,
+                         limit_subdivisions=limit_subdivisions, solver=solver,
+                         time_limit_s=time_limit_s)
+        self.zones_exact = zones_exact
+
+    def smooth(self, schedule) -> SmootherResult:
+        """The trajectories, the retimed schedule, one ``SplineInfo`` per vehicle."""
+        self.check_options()
+        problem = schedule.problem
+        vehicles = problem.vehicles
+        V = len(vehicles)
+        pieces, a_max, j_max, h_all, paper_cost, options = self.fleet_inputs(schedule)
+        t_start = time.perf_counter()
+        deadline = None if self.time_limit_s is None else t_start + float(self.time_limit_s)
+        codes = list(boundary_codes(problem, schedule.speed_mps, zones_exact=self.zones_exact))
+        times = schedule.times_s
+        # per vehicle, the best so far: (relative excess, info, trajectory, speeds or None)
+        best: list = [None] * V
+        todo, timed_out = np.arange(V), False
+        for _ in range(1 + _REPAIRS):
+            # The stretches between KEPT boundaries are the QP's "segments": their inner
+            # boundaries are free knots, with position rows where they are PASSED or BEFORE.
+            # A repair pass keeps every boundary of a stretch whose retimed speeds left
+            # their bounds.
+            lab = stretch_labels(problem, codes)
+            sub, sub_h = _sub_pieces(pieces, h_all, todo)
+            rows = knot_rows(problem, codes, todo, sub.segment)
+            grouped = dataclasses.replace(sub, segment=lab[sub.segment])
+            sub_veh = [vehicles[i] for i in todo]
+            got = fleet_coefficients(grouped, np.arange(todo.size), sub_veh, paper_cost[todo],
+                                     a_max[todo], j_max[todo], {**options, "knot_rows": rows},
+                                     deadline)
+            timed_out = timed_out or got[5]
+            inf_s, out_s = choose(sub, sub_h, got[0], got[1], got[2], sub_veh,
+                                  paper_cost[todo], a_max[todo], j_max[todo], got[3], got[4])
+            again = []
+            for n, i in enumerate(todo):
+                exc = _excess(inf_s[n], a_max[i], j_max[i])
+                v_new, bad = None, np.zeros(0, dtype=int)
+                if inf_s[n].source == "spline":  # (the paper's trajectory keeps every τ_k)
+                    v_new = self._retimed_speeds(problem, i, out_s[n], codes[i], times)
+                    a, b = problem.offsets[i], problem.offsets[i + 1]
+                    bad = np.flatnonzero(~(
+                        np.isfinite(v_new)
+                        & (v_new >= problem.v_min_mps[a:b] * (1 - _BOUND_RTOL))
+                        & (v_new <= problem.v_max_mps[a:b] * (1 + _BOUND_RTOL))))
+                if bad.size == 0 and (best[i] is None or exc < best[i][0]):
+                    best[i] = (exc, inf_s[n], out_s[n], v_new)
+                if best[i] is not None and best[i][0] == 0.0:
+                    continue
+                if bad.size:
+                    codes[i] = _keep_stretches(codes[i], bad)
+                else:
+                    continue  # over the limits within the bounds: the spline below
+                again.append(i)
+            todo = np.array(again, dtype=int)
+            if todo.size == 0 or (deadline is not None and time.perf_counter() >= deadline):
+                break
+        # Vehicles with nothing within the bounds, or over their limits: the spline with
+        # every τ_k kept, unless the retimed trajectory has the smaller excess.
+        redo = np.flatnonzero([x is None or x[0] > 0 for x in best])
+        if redo.size:
+            sub, sub_h = _sub_pieces(pieces, h_all, redo)
+            sub_veh = [vehicles[i] for i in redo]
+            got = fleet_coefficients(sub, np.arange(redo.size), sub_veh, paper_cost[redo],
+                                     a_max[redo], j_max[redo], options, deadline)
+            timed_out = timed_out or got[5]
+            inf_s, out_s = choose(sub, sub_h, got[0], got[1], got[2], sub_veh,
+                                  paper_cost[redo], a_max[redo], j_max[redo], got[3], got[4])
+            for n, i in enumerate(redo):
+                exc = _excess(inf_s[n], a_max[i], j_max[i])
+                if best[i] is None or exc < best[i][0]:
+                    best[i] = (exc, inf_s[n], out_s[n], None)
+        speed = np.array(schedule.speed_mps, dtype=float)
+        for i, (_, _, _, v_new) in enumerate(best):
+            if v_new is not None:
+                speed[problem.offsets[i] : problem.offsets[i + 1]] = v_new
+        info = tuple(x[1] for x in best)
+        out = tuple(x[2] for x in best)
+        if timed_out:  # the excess flags of cut rounds are not final
+            info = tuple(
+                dataclasses.replace(x, status="time_limit")
+                if x.status in ("optimal", "limits_relaxed", "qp_failed") else x
+                for x in info)
+        retimed = any(x[3] is not None for x in best)
+        new = schedule.with_(speed_mps=speed) if retimed else None
+        return SmootherResult(out, info, timed_out, self.continuous, schedule=new)
+
+    @staticmethod
+    def _retimed_speeds(problem, i, traj, code, times) -> np.ndarray:
+        """Vehicle ``i``'s speeds ``ℓ_k / Δτ'_k`` from the passage times of ``traj``, with
+        the kept boundaries at their schedule times exactly."""
+        veh = problem.vehicles[i]
+        t = np.array(times[problem.time_offsets[i] : problem.time_offsets[i + 1]])
+        free = np.flatnonzero(code != KEPT)
+        if free.size:
+            t[free] = passage_times(np.asarray(traj.knots_s), np.asarray(traj.coeffs),
+                                    veh.segment_start_m[free])
+        dt = np.diff(t)
+        a, b = problem.offsets[i], problem.offsets[i + 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(dt > 0, problem.length_m[a:b] / dt, np.nan)
+
+
+def _excess(info, a_max: float, j_max: float) -> float:
+    """Relative excess of one vehicle's ``SplineInfo`` over its limits (0 within them, as
+    :func:`.spline_choice.score` counts: up to a relative 1e-6 over is within)."""
+    rel = np.nan_to_num(info.a_excess_mps2 / a_max) + np.nan_to_num(info.j_excess_mps3 / j_max)
+    return float(rel) if rel > 1e-6 else 0.0
+
+
+def _kept(code: np.ndarray) -> np.ndarray:
+    return np.flatnonzero(code == KEPT)
+
+
+def _keep_stretches(code: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """``code`` with every boundary of the stretches that hold ``segments`` ``KEPT``:
+    those stretches then keep the schedule's times, which are within the speed bounds."""
+    kept = _kept(code)
+    at = np.searchsorted(kept, segments, side="right")
+    out = code.copy()
+    for a, b in set(zip(kept[at - 1].tolist(), kept[at].tolist())):
+        out[a:b] = KEPT
+    return out
+
+
+def _piece_index(pieces: Pieces, vidx: np.ndarray) -> np.ndarray:
+    """Flat indices of the pieces of the vehicles ``vidx``, in that order."""
+    offs = pieces.offsets
+    counts = offs[vidx + 1] - offs[vidx]
+    sub = np.concatenate(([0], np.cumsum(counts)))
+    return np.arange(sub[-1]) + np.repeat(offs[vidx] - sub[:-1], counts)
+
+
+def _sub_pieces(pieces: Pieces, h: np.ndarray, vidx: np.ndarray) -> tuple[Pieces, np.ndarray]:
+    """The pieces of the vehicles ``vidx`` alone (and their durations)."""
+    counts = pieces.offsets[vidx + 1] - pieces.offsets[vidx]
+    sub = np.concatenate(([0], np.cumsum(counts)))
+    sel = _piece_index(pieces, vidx)
+    return Pieces(pieces.knots_s[sel], pieces.coeffs[sel], pieces.segment[sel],
+                  pieces.phase[sel], sub, pieces.t_end_s[vidx]), h[sel]
