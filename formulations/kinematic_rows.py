@@ -87,6 +87,30 @@ def notch_ratio(a_max_mps2: float, v_max_mps: np.ndarray, length_m: np.ndarray) 
                         np.inf)
 
 
+def zone_entry_mask(problem: Problem) -> np.ndarray:
+    """Per flat segment k, whether a zone occupancy starts or ends at its entry (a zone
+    boundary: the ``zone_spline`` smoother keeps its time)."""
+    mask = np.zeros(problem.n_segments + 1, dtype=bool)
+    index = {vid: i for i, vid in enumerate(problem.vehicle_ids)}
+    for z in problem.conflicts:
+        for vid, (first, last) in zip(z.vehicles, z.segments):
+            off = problem.offsets[index[vid]]
+            mask[[off + first, off + last + 1]] = True
+    return mask[:-1] | np.isin(np.arange(problem.n_segments), problem.offsets[:-1])
+
+
+def rigid_boundaries(problem: Problem) -> np.ndarray:
+    """Per flat segment k, whether its entry is a *rigid* boundary: a zone boundary
+    (:func:`zone_entry_mask`) next to another one on the same path (the segment before
+    or after it is one zone boundary long). ``zone_spline`` keeps both times, so a speed
+    change there cannot be spread over neighbouring segments."""
+    z = zone_entry_mask(problem)
+    same = problem.segment_vehicle[1:] == problem.segment_vehicle[:-1]
+    prev = np.r_[False, z[:-1] & same]
+    nxt = np.r_[z[1:] & same, False]
+    return z & (prev | nxt)
+
+
 def _vehicle_array(problem: Problem, name: str, default: float | None = None) -> np.ndarray:
     """One attribute per vehicle as floats, NaN where it is ``None`` (and no default)."""
     fill = np.nan if default is None else float(default)
@@ -265,7 +289,8 @@ KINEMATIC_PARTS = ("ratio", "notch", "ends")  # the row families of kinematic_co
 
 def kinematic_constraints(
     problem: Problem, a_max_default_mps2: float | None = None,
-    parts: tuple[str, ...] = KINEMATIC_PARTS, ratio_share: float = MIN_JERK_ACCEL_SHARE,
+    parts: tuple[str, ...] = KINEMATIC_PARTS, ratio_share=MIN_JERK_ACCEL_SHARE,
+    rigid_share=None,
 ) -> tuple[sp.csr_matrix, np.ndarray]:
     """Linear sufficient-for-drivability rows ``A x ≤ b`` (issue 6), per vehicle with a_max.
 
@@ -286,8 +311,10 @@ def kinematic_constraints(
       its length, and no ratio or dip row spans a node.
 
     Vehicles without ``a_max_mps2`` use ``a_max_default_mps2``; if that is ``None`` too they
-    get no rows. ``ratio_share`` is the share of a_max the ratio rows allow (see
-    :func:`speed_ratio`; the start and end rows keep the min-jerk shares). ``parts`` picks
+    get no rows. ``ratio_share`` is the share of a_max the ratio rows allow, one for all
+    or one per vehicle (see :func:`speed_ratio`; the start and end rows keep the min-jerk
+    shares); ``rigid_share`` (likewise; ``None``: ``ratio_share``) replaces it at the
+    :func:`rigid_boundaries`. ``parts`` picks
     the families (``"ratio"``, ``"notch"``, ``"ends"``: the
     start and end rows); all by default, fewer only to measure what each costs
     (``python -m benchmarks.drivability --decompose``). The rows come vehicle by vehicle,
@@ -305,6 +332,9 @@ def kinematic_constraints(
         raise ValueError(f"parts: expected some of {KINEMATIC_PARTS}, got {sorted(unknown)}")
     a_max = _vehicle_array(problem, "a_max_mps2", a_max_default_mps2)
     j_max = _vehicle_array(problem, "j_max_mps3")
+    share = np.broadcast_to(np.asarray(ratio_share, dtype=float), (problem.n_vehicles,))
+    rigid = share if rigid_share is None else np.broadcast_to(
+        np.asarray(rigid_share, dtype=float), (problem.n_vehicles,))
     veh, ell, vmax = problem.segment_vehicle, problem.length_m, problem.v_max_mps
     local = np.arange(problem.n_segments) - problem.offsets[veh]
     rows = []
@@ -315,7 +345,8 @@ def kinematic_constraints(
     # ratio rows on every boundary (k, k+1) of a vehicle with a limit
     k = np.flatnonzero((veh[1:] == veh[:-1]) & np.isfinite(a_max[veh[:-1]]) & ~rest[1:-1])
     rho = speed_ratio(a_max[veh[k]], np.maximum(vmax[k], vmax[k + 1]),
-                      np.minimum(ell[k], ell[k + 1]), ratio_share)
+                      np.minimum(ell[k], ell[k + 1]),
+                      np.where(rigid_boundaries(problem)[k + 1], rigid[veh[k]], share[veh[k]]))
     keep = np.isfinite(rho) & ("ratio" in parts)
     k, rho = k[keep], rho[keep]
     m = k.size

@@ -67,7 +67,8 @@ def order_lp(
     *,
     kinematic: bool = False,
     a_max_mps2: float | None = None,
-    ratio_share: float = MIN_JERK_ACCEL_SHARE,
+    ratio_share=MIN_JERK_ACCEL_SHARE,
+    rigid_share=None,
     reference: np.ndarray | None = None,
     fixed: np.ndarray | None = None,
     reference_weight: float = 0.0,
@@ -117,7 +118,8 @@ def order_lp(
     lo, hi = bounds(problem)
     c = objective_vector(problem)
     if kinematic:
-        ak, bk = kinematic_constraints(problem, a_max_mps2, ratio_share=ratio_share)
+        ak, bk = kinematic_constraints(problem, a_max_mps2, ratio_share=ratio_share,
+                                       rigid_share=rigid_share)
     else:
         ak, bk = sp.csr_matrix((0, n)), np.zeros(0)
     xr = None if reference is None else np.asarray(reference, dtype=float)
@@ -228,8 +230,9 @@ class LP(Formulation):
         Acceleration limit for vehicles that carry none (only with ``kinematic``): with it,
         every vehicle gets rows.
     ratio_share
-        Share of a_max the ratio rows between consecutive speeds allow (only with
-        ``kinematic``; see :func:`formulations.kinematic_rows.speed_ratio`). The default,
+        Share of a_max the ratio rows between consecutive speeds allow, one for all
+        vehicles or a sequence of one per vehicle (only with ``kinematic``; see
+        :func:`formulations.kinematic_rows.speed_ratio`). The default,
         the min-jerk share 0.69, is what the ``spline`` smoother needs; ``1.0`` with the
         ``zone_spline`` smoother stayed within the limits on the warehouse scenarios with
         a 0.6–1.8 % shorter mean travel time (``python -m benchmarks.drivability
@@ -284,7 +287,8 @@ class LP(Formulation):
         epsilon: float = 0.01,
         kinematic: bool = True,
         a_max_mps2: float | None = None,
-        ratio_share: float = MIN_JERK_ACCEL_SHARE,
+        ratio_share=MIN_JERK_ACCEL_SHARE,
+        rigid_share=None,
         diagnose: bool = True,
         ordering: str = "improve",
         budget_s: float | None = DEFAULT_BUDGET_S,
@@ -298,6 +302,7 @@ class LP(Formulation):
         self.kinematic = kinematic
         self.a_max_mps2 = a_max_mps2
         self.ratio_share = ratio_share
+        self.rigid_share = rigid_share
         self.diagnose = diagnose
         self.ordering = ordering
         self.budget_s = budget_s
@@ -353,7 +358,7 @@ class LP(Formulation):
         ref = {} if reference is None else {"reference": reference.x, "fixed": reference.fixed}
         t0 = time.perf_counter()
         prog = order_lp(problem, order, kinematic=self.kinematic, a_max_mps2=self.a_max_mps2,
-                        ratio_share=self.ratio_share,
+                        ratio_share=self.ratio_share, rigid_share=self.rigid_share,
                         **ref, reference_weight=0.0 if reference is None else reference.weight)
         t_model = time.perf_counter() - t0  # part of the build time, as in milp
         res = backends.solve(prog, backend, time_limit_s=self.time_limit_s, verbose=self.verbose)
@@ -400,7 +405,8 @@ class LP(Formulation):
                 # stage 2 keeps the reference's rows, not its tie-break
                 stage1 = order_lp(problem, order, kinematic=self.kinematic,
                                   a_max_mps2=self.a_max_mps2,
-                                  ratio_share=self.ratio_share, **ref)
+                                  ratio_share=self.ratio_share,
+                                  rigid_share=self.rigid_share, **ref)
             # The solver may exceed the budget row by its tolerance (~1e-7 relative): ask for
             # 1e-6 relative less, and keep stage 1 if the answer still overshoots.
             stage2 = _variation_lp(

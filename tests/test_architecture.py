@@ -176,6 +176,7 @@ LAYERS = {
     5: ("verification",),
     6: ("formulations",),
     7: ("api",),
+    7.5: ("drivable",),  # uses the façade (api): plans within the limits by zone_spline
     8: ("tms", "testing"),
     9: ("sim",),
     9.5: ("vda5050",),  # between sim and cli: it uses tms/ and sim/, cli uses it

@@ -55,23 +55,33 @@ from .paper import Pieces
 from .spline import SplineSmoother, fleet_coefficients
 from .spline_choice import choose
 
-__all__ = ["BEFORE", "FREE", "KEPT", "PASSED", "ZoneSplineSmoother", "boundary_codes", "knot_rows",
-           "passage_times", "stretch_labels"]
+__all__ = [
+    "BEFORE",
+    "FREE",
+    "KEPT",
+    "PASSED",
+    "ZoneSplineSmoother",
+    "boundary_codes",
+    "knot_rows",
+    "passage_times",
+    "stretch_labels",
+]
 
 # Retimed speeds must lie within the bounds to this relative margin, a thousandth of the
 # verifier's (verification.REL_TOL, 1e-9).
 _BOUND_RTOL = 1e-12
 # A speed within this share of its bound is at the bound (boundary_codes).
 _TIGHT_RTOL = 1e-6
-# Passes that keep every boundary of the stretches whose retimed speeds are out of bounds.
-_REPAIRS = 2
+# Passes that repair retimed speeds out of their bounds (see ZoneSplineSmoother.smooth).
+_REPAIRS = 3
 
 
 FREE, PASSED, BEFORE, KEPT = 0, 1, 2, 3  # boundary codes (PASSED | BEFORE == KEPT)
 
 
-def boundary_codes(problem, speed_mps: np.ndarray | None = None, *,
-                   zones_exact: bool = True) -> tuple[np.ndarray, ...]:
+def boundary_codes(
+    problem, speed_mps: np.ndarray | None = None, *, zones_exact: bool = True
+) -> tuple[np.ndarray, ...]:
     """Per vehicle, one code per boundary ``0 … n_segments``: what its time must keep.
 
     ``KEPT``: the trajectory is at the boundary at its schedule time τ (the path ends, the
@@ -101,8 +111,9 @@ def boundary_codes(problem, speed_mps: np.ndarray | None = None, *,
         local = np.arange(problem.n_segments) - problem.offsets[problem.segment_vehicle]
         veh = problem.segment_vehicle
         for tight, entry, exit_ in (
-                (v >= problem.v_max_mps * (1 - _TIGHT_RTOL), PASSED, BEFORE),
-                (v <= problem.v_min_mps * (1 + _TIGHT_RTOL), BEFORE, PASSED)):
+            (v >= problem.v_max_mps * (1 - _TIGHT_RTOL), PASSED, BEFORE),
+            (v <= problem.v_min_mps * (1 + _TIGHT_RTOL), BEFORE, PASSED),
+        ):
             for k in np.flatnonzero(tight):
                 c = codes[veh[k]]
                 c[local[k]] |= entry
@@ -140,8 +151,9 @@ def knot_rows(problem, codes: tuple[np.ndarray, ...], vidx: np.ndarray, segment:
     return out
 
 
-def passage_times(knots_s: np.ndarray, coeffs: np.ndarray, positions_m: np.ndarray,
-                  iterations: int = 80) -> np.ndarray:
+def passage_times(
+    knots_s: np.ndarray, coeffs: np.ndarray, positions_m: np.ndarray, iterations: int = 80
+) -> np.ndarray:
     """Times at which a nondecreasing piecewise polynomial ``s(t)`` reaches ``positions_m``.
 
     ``knots_s`` ``(P+1,)`` and ``coeffs`` ``(P, d)`` (ascending, local time) are one
@@ -192,9 +204,13 @@ class ZoneSplineSmoother(SplineSmoother):
         solver: str = "clarabel",
         time_limit_s: float | None = None,
     ):
-        super().__init__(subdivisions=subdivisions, limits=limits,
-                         limit_subdivisions=limit_subdivisions, solver=solver,
-                         time_limit_s=time_limit_s)
+        super().__init__(
+            subdivisions=subdivisions,
+            limits=limits,
+            limit_subdivisions=limit_subdivisions,
+            solver=solver,
+            time_limit_s=time_limit_s,
+        )
         self.zones_exact = zones_exact
 
     def smooth(self, schedule) -> SmootherResult:
@@ -211,22 +227,45 @@ class ZoneSplineSmoother(SplineSmoother):
         # per vehicle, the best so far: (relative excess, info, trajectory, speeds or None)
         best: list = [None] * V
         todo, timed_out = np.arange(V), False
-        for _ in range(1 + _REPAIRS):
+
+        def v_max_of(i):
+            return problem.v_max_mps[problem.offsets[i] : problem.offsets[i + 1]]
+
+        for attempt in range(1 + _REPAIRS):
             # The stretches between KEPT boundaries are the QP's "segments": their inner
             # boundaries are free knots, with position rows where they are PASSED or BEFORE.
-            # A repair pass keeps every boundary of a stretch whose retimed speeds left
-            # their bounds.
+            # A repair bounds the duration of a segment whose retimed speed left its bounds
+            # by its schedule duration (from below if too fast, from above if too slow);
+            # the last one keeps every boundary of the stretches that still do.
             lab = stretch_labels(problem, codes)
             sub, sub_h = _sub_pieces(pieces, h_all, todo)
             rows = knot_rows(problem, codes, todo, sub.segment)
             grouped = dataclasses.replace(sub, segment=lab[sub.segment])
             sub_veh = [vehicles[i] for i in todo]
-            got = fleet_coefficients(grouped, np.arange(todo.size), sub_veh, paper_cost[todo],
-                                     a_max[todo], j_max[todo], {**options, "knot_rows": rows},
-                                     deadline)
+            got = fleet_coefficients(
+                grouped,
+                np.arange(todo.size),
+                sub_veh,
+                paper_cost[todo],
+                a_max[todo],
+                j_max[todo],
+                {**options, "knot_rows": rows},
+                deadline,
+            )
             timed_out = timed_out or got[5]
-            inf_s, out_s = choose(sub, sub_h, got[0], got[1], got[2], sub_veh,
-                                  paper_cost[todo], a_max[todo], j_max[todo], got[3], got[4])
+            inf_s, out_s = choose(
+                sub,
+                sub_h,
+                got[0],
+                got[1],
+                got[2],
+                sub_veh,
+                paper_cost[todo],
+                a_max[todo],
+                j_max[todo],
+                got[3],
+                got[4],
+            )
             again = []
             for n, i in enumerate(todo):
                 exc = _excess(inf_s[n], a_max[i], j_max[i])
@@ -234,15 +273,20 @@ class ZoneSplineSmoother(SplineSmoother):
                 if inf_s[n].source == "spline":  # (the paper's trajectory keeps every τ_k)
                     v_new = self._retimed_speeds(problem, i, out_s[n], codes[i], times)
                     a, b = problem.offsets[i], problem.offsets[i + 1]
-                    bad = np.flatnonzero(~(
-                        np.isfinite(v_new)
-                        & (v_new >= problem.v_min_mps[a:b] * (1 - _BOUND_RTOL))
-                        & (v_new <= problem.v_max_mps[a:b] * (1 + _BOUND_RTOL))))
+                    bad = np.flatnonzero(
+                        ~(
+                            np.isfinite(v_new)
+                            & (v_new >= problem.v_min_mps[a:b] * (1 - _BOUND_RTOL))
+                            & (v_new <= problem.v_max_mps[a:b] * (1 + _BOUND_RTOL))
+                        )
+                    )
                 if bad.size == 0 and (best[i] is None or exc < best[i][0]):
                     best[i] = (exc, inf_s[n], out_s[n], v_new)
                 if best[i] is not None and best[i][0] == 0.0:
                     continue
-                if bad.size:
+                if bad.size and attempt + 1 < _REPAIRS:
+                    codes[i] = _bound_durations(codes[i], bad, v_new[bad] > v_max_of(i)[bad])
+                elif bad.size:
                     codes[i] = _keep_stretches(codes[i], bad)
                 else:
                     continue  # over the limits within the bounds: the spline below
@@ -256,11 +300,30 @@ class ZoneSplineSmoother(SplineSmoother):
         if redo.size:
             sub, sub_h = _sub_pieces(pieces, h_all, redo)
             sub_veh = [vehicles[i] for i in redo]
-            got = fleet_coefficients(sub, np.arange(redo.size), sub_veh, paper_cost[redo],
-                                     a_max[redo], j_max[redo], options, deadline)
+            got = fleet_coefficients(
+                sub,
+                np.arange(redo.size),
+                sub_veh,
+                paper_cost[redo],
+                a_max[redo],
+                j_max[redo],
+                options,
+                deadline,
+            )
             timed_out = timed_out or got[5]
-            inf_s, out_s = choose(sub, sub_h, got[0], got[1], got[2], sub_veh,
-                                  paper_cost[redo], a_max[redo], j_max[redo], got[3], got[4])
+            inf_s, out_s = choose(
+                sub,
+                sub_h,
+                got[0],
+                got[1],
+                got[2],
+                sub_veh,
+                paper_cost[redo],
+                a_max[redo],
+                j_max[redo],
+                got[3],
+                got[4],
+            )
             for n, i in enumerate(redo):
                 exc = _excess(inf_s[n], a_max[i], j_max[i])
                 if best[i] is None or exc < best[i][0]:
@@ -274,8 +337,10 @@ class ZoneSplineSmoother(SplineSmoother):
         if timed_out:  # the excess flags of cut rounds are not final
             info = tuple(
                 dataclasses.replace(x, status="time_limit")
-                if x.status in ("optimal", "limits_relaxed", "qp_failed") else x
-                for x in info)
+                if x.status in ("optimal", "limits_relaxed", "qp_failed")
+                else x
+                for x in info
+            )
         retimed = any(x[3] is not None for x in best)
         new = schedule.with_(speed_mps=speed) if retimed else None
         return SmootherResult(out, info, timed_out, self.continuous, schedule=new)
@@ -288,8 +353,9 @@ class ZoneSplineSmoother(SplineSmoother):
         t = np.array(times[problem.time_offsets[i] : problem.time_offsets[i + 1]])
         free = np.flatnonzero(code != KEPT)
         if free.size:
-            t[free] = passage_times(np.asarray(traj.knots_s), np.asarray(traj.coeffs),
-                                    veh.segment_start_m[free])
+            t[free] = passage_times(
+                np.asarray(traj.knots_s), np.asarray(traj.coeffs), veh.segment_start_m[free]
+            )
         dt = np.diff(t)
         a, b = problem.offsets[i], problem.offsets[i + 1]
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -301,6 +367,16 @@ def _excess(info, a_max: float, j_max: float) -> float:
     :func:`.spline_choice.score` counts: up to a relative 1e-6 over is within)."""
     rel = np.nan_to_num(info.a_excess_mps2 / a_max) + np.nan_to_num(info.j_excess_mps3 / j_max)
     return float(rel) if rel > 1e-6 else 0.0
+
+
+def _bound_durations(code: np.ndarray, segments: np.ndarray, fast: np.ndarray) -> np.ndarray:
+    """``code`` with ``PASSED`` at the entry and ``BEFORE`` at the exit of the ``fast``
+    ``segments`` (they take at least their schedule time, so their mean speed is at most
+    the schedule's), the reverse for the others (at most their schedule time)."""
+    out = code.copy()
+    out[segments] |= np.where(fast, PASSED, BEFORE)
+    out[segments + 1] |= np.where(fast, BEFORE, PASSED)
+    return out
 
 
 def _kept(code: np.ndarray) -> np.ndarray:
@@ -331,5 +407,11 @@ def _sub_pieces(pieces: Pieces, h: np.ndarray, vidx: np.ndarray) -> tuple[Pieces
     counts = pieces.offsets[vidx + 1] - pieces.offsets[vidx]
     sub = np.concatenate(([0], np.cumsum(counts)))
     sel = _piece_index(pieces, vidx)
-    return Pieces(pieces.knots_s[sel], pieces.coeffs[sel], pieces.segment[sel],
-                  pieces.phase[sel], sub, pieces.t_end_s[vidx]), h[sel]
+    return Pieces(
+        pieces.knots_s[sel],
+        pieces.coeffs[sel],
+        pieces.segment[sel],
+        pieces.phase[sel],
+        sub,
+        pieces.t_end_s[vidx],
+    ), h[sel]
