@@ -40,6 +40,12 @@ that order): ΔT of the LP with the start/stop rows at the whole limits (the low
 above), with them at the min-jerk shares, plus the ratio rows, plus the notch rows, all
 rows (the default ``lp``, ``ordering="heuristic"``), and after the ``spline`` (its peak
 |a| and status).
+
+``--zones`` measures :func:`traffic_opt.drivable.drivable_plan` (the LP's ratio rows at the
+whole a_max, the ``zone_spline`` smoother, the min-jerk shares only for the vehicles that
+need them; issue 21) against the default drivable pair (``lp`` + ``spline``), both with the
+heuristic's crossing order: ΔT against the paper's LP of that order, the vehicles over
+a_max or j_max, the peaks relative to the limits, the LP solves and the wall time (one run).
 """
 
 from __future__ import annotations
@@ -189,6 +195,36 @@ def decompose(n_agvs: int, n_random: int) -> None:
         print(f"{name:<16} " + " ".join(f"{v:10.2f}" for v in out) + f" {tail}")
 
 
+def zones(n_agvs: int, n_random: int) -> None:
+    """``drivable_plan`` against the default drivable pair (see the module docstring)."""
+    from traffic_opt.drivable import drivable_plan, over_limits
+
+    print("ΔT % against the paper's LP, heuristic crossing order; peaks / limits")
+    print(f"{'scenario':<16} {'lower bd':>8} {'lp+spline':>9} {'over':>4} {'drivable':>9} "
+          f"{'over':>4} {'a/a_max':>8} {'j/j_max':>8} {'LPs':>4} {'fallback':>8} {'s':>6}")
+    for kind, seed in [("jam", None)] + [("random", s) for s in range(n_random)]:
+        name = f"{kind}-{n_agvs}" + ("" if seed is None else f" s{seed}")
+        try:
+            p = make_problem(kind, n_agvs, seed)
+            ref = to.solve(p, "lp", **PAPER_LP, ordering="heuristic").mean_travel_time_s
+        except (InfeasibleError, to.ProblemError) as exc:
+            print(f"{name:<16} skipped: {str(exc).split('.')[0]}"[:120])
+            continue
+        lb = 100 * (drivable_lower_bound(p) / ref - 1)
+        default = to.plan(p, "lp", "spline", formulation_options={"ordering": "heuristic"})
+        t0 = time.perf_counter()
+        pl = drivable_plan(p)
+        wall = time.perf_counter() - t0
+        fig = pl.report.figures
+        ra = max(fig["peak_abs_a_mps2"][v.id] / v.a_max_mps2 for v in p.vehicles)
+        rj = max(fig["peak_abs_j_mps3"][v.id] / v.j_max_mps3 for v in p.vehicles)
+        print(f"{name:<16} {lb:8.2f} {100 * (default.schedule.mean_travel_time_s / ref - 1):9.2f} "
+              f"{over_limits(default).size:4d} "
+              f"{100 * (pl.schedule.mean_travel_time_s / ref - 1):9.2f} "
+              f"{over_limits(pl).size:4d} {ra:8.4f} {rj:8.4f} {pl.extra['drivable_rounds']:4d} "
+              f"{pl.extra['drivable_fallback']!s:>8} {wall:6.2f}")
+
+
 def make_problem(kind: str, n_agvs: int, seed: int | None):
     """One warehouse scenario's problem (``seed`` None for the jam)."""
     from traffic_opt.geometry import make_scenario
@@ -258,7 +294,13 @@ def main(argv=None) -> None:
     ap.add_argument("--seeds", type=int, default=12, help="random seeds per size (--sweep)")
     ap.add_argument("--decompose", action="store_true",
                     help="where the drivable LP's ΔT comes from, row family by family")
+    ap.add_argument("--zones", action="store_true",
+                    help="drivable_plan (zone_spline, rows at the whole a_max) against lp + spline")
     ns = ap.parse_args(argv)
+    if ns.zones:
+        print(machine())
+        zones(ns.agvs, ns.random)
+        return
     if ns.decompose:
         print(machine())
         decompose(ns.agvs, ns.random)

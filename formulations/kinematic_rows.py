@@ -29,7 +29,9 @@ __all__ = [
     "necessary_kinematic_constraints",
     "notch_ratio",
     "ramp_times",
+    "rigid_boundaries",
     "speed_ratio",
+    "zone_entry_mask",
 ]
 
 # Min-jerk profiles need more peak acceleration than bang-bang ones for the same manoeuvre:
@@ -88,8 +90,9 @@ def notch_ratio(a_max_mps2: float, v_max_mps: np.ndarray, length_m: np.ndarray) 
 
 
 def zone_entry_mask(problem: Problem) -> np.ndarray:
-    """Per flat segment k, whether a zone occupancy starts or ends at its entry (a zone
-    boundary: the ``zone_spline`` smoother keeps its time)."""
+    """Per flat segment k, whether a zone occupancy starts or ends at its entry, or it is
+    the first segment of its path: the boundaries whose times the ``zone_spline``
+    smoother keeps (besides the path ends and the rest nodes)."""
     mask = np.zeros(problem.n_segments + 1, dtype=bool)
     index = {vid: i for i, vid in enumerate(problem.vehicle_ids)}
     for z in problem.conflicts:
@@ -101,13 +104,13 @@ def zone_entry_mask(problem: Problem) -> np.ndarray:
 
 def rigid_boundaries(problem: Problem) -> np.ndarray:
     """Per flat segment k, whether its entry is a *rigid* boundary: a zone boundary
-    (:func:`zone_entry_mask`) next to another one on the same path (the segment before
-    or after it is one zone boundary long). ``zone_spline`` keeps both times, so a speed
-    change there cannot be spread over neighbouring segments."""
+    (:func:`zone_entry_mask`) next to another boundary whose time ``zone_spline`` keeps
+    (a zone boundary or a path end one segment away). A speed change there cannot be
+    spread over the neighbouring segments."""
     z = zone_entry_mask(problem)
     same = problem.segment_vehicle[1:] == problem.segment_vehicle[:-1]
-    prev = np.r_[False, z[:-1] & same]
-    nxt = np.r_[z[1:] & same, False]
+    prev = np.r_[True, z[:-1] | ~same]  # (a path start has no ratio row)
+    nxt = np.r_[z[1:] | ~same, True]  # the last segment's exit is the path end
     return z & (prev | nxt)
 
 

@@ -270,7 +270,8 @@ class ZoneSplineSmoother(SplineSmoother):
             for n, i in enumerate(todo):
                 exc = _excess(inf_s[n], a_max[i], j_max[i])
                 v_new, bad = None, np.zeros(0, dtype=int)
-                if inf_s[n].source == "spline":  # (the paper's trajectory keeps every τ_k)
+                # (the paper's trajectory keeps every τ_k, as does a path all KEPT)
+                if inf_s[n].source == "spline" and np.any(codes[i] != KEPT):
                     v_new = self._retimed_speeds(problem, i, out_s[n], codes[i], times)
                     a, b = problem.offsets[i], problem.offsets[i + 1]
                     bad = np.flatnonzero(
