@@ -293,7 +293,7 @@ KINEMATIC_PARTS = ("ratio", "notch", "ends")  # the row families of kinematic_co
 def kinematic_constraints(
     problem: Problem, a_max_default_mps2: float | None = None,
     parts: tuple[str, ...] = KINEMATIC_PARTS, ratio_share=MIN_JERK_ACCEL_SHARE,
-    rigid_share=None,
+    rigid_share=None, ends_share=MIN_JERK_ACCEL_SHARE,
 ) -> tuple[sp.csr_matrix, np.ndarray]:
     """Linear sufficient-for-drivability rows ``A x ≤ b`` (issue 6), per vehicle with a_max.
 
@@ -317,7 +317,8 @@ def kinematic_constraints(
     get no rows. ``ratio_share`` is the share of a_max the ratio rows allow, one for all
     or one per vehicle (see :func:`speed_ratio`; the start and end rows keep the min-jerk
     shares); ``rigid_share`` (likewise; ``None``: ``ratio_share``) replaces it at the
-    :func:`rigid_boundaries`. ``parts`` picks
+    :func:`rigid_boundaries`; ``ends_share`` (likewise) is the start and end rows' share of
+    a_max (their jerk share stays the min-jerk one). ``parts`` picks
     the families (``"ratio"``, ``"notch"``, ``"ends"``: the
     start and end rows); all by default, fewer only to measure what each costs
     (``python -m benchmarks.drivability --decompose``). The rows come vehicle by vehicle,
@@ -373,7 +374,8 @@ def kinematic_constraints(
                           np.concatenate((np.full(k.size, 2.0), -r1, -r1)), np.zeros(k.size),
                           (veh[k], np.full(k.size, 2), local[k])))
     if "ends" in parts:
-        rows += _end_rows(problem, MIN_JERK_ACCEL_SHARE * a_max, MIN_JERK_JERK_SHARE * j_max)
+        ends = np.broadcast_to(np.asarray(ends_share, dtype=float), (problem.n_vehicles,))
+        rows += _end_rows(problem, ends * a_max, MIN_JERK_JERK_SHARE * j_max)
     a, b = _assemble(problem, rows)
     lo, hi = bounds(problem)
     least = a.maximum(0) @ lo + a.minimum(0) @ hi  # min of each row over the bounds

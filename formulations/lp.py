@@ -69,6 +69,7 @@ def order_lp(
     a_max_mps2: float | None = None,
     ratio_share=MIN_JERK_ACCEL_SHARE,
     rigid_share=None,
+    ends_share=MIN_JERK_ACCEL_SHARE,
     reference: np.ndarray | None = None,
     fixed: np.ndarray | None = None,
     reference_weight: float = 0.0,
@@ -119,7 +120,7 @@ def order_lp(
     c = objective_vector(problem)
     if kinematic:
         ak, bk = kinematic_constraints(problem, a_max_mps2, ratio_share=ratio_share,
-                                       rigid_share=rigid_share)
+                                       rigid_share=rigid_share, ends_share=ends_share)
     else:
         ak, bk = sp.csr_matrix((0, n)), np.zeros(0)
     xr = None if reference is None else np.asarray(reference, dtype=float)
@@ -289,6 +290,7 @@ class LP(Formulation):
         a_max_mps2: float | None = None,
         ratio_share=MIN_JERK_ACCEL_SHARE,
         rigid_share=None,
+        ends_share=MIN_JERK_ACCEL_SHARE,
         diagnose: bool = True,
         ordering: str = "improve",
         budget_s: float | None = DEFAULT_BUDGET_S,
@@ -303,6 +305,7 @@ class LP(Formulation):
         self.a_max_mps2 = a_max_mps2
         self.ratio_share = ratio_share
         self.rigid_share = rigid_share
+        self.ends_share = ends_share
         self.diagnose = diagnose
         self.ordering = ordering
         self.budget_s = budget_s
@@ -359,7 +362,8 @@ class LP(Formulation):
         t0 = time.perf_counter()
         prog = order_lp(problem, order, kinematic=self.kinematic, a_max_mps2=self.a_max_mps2,
                         ratio_share=self.ratio_share, rigid_share=self.rigid_share,
-                        **ref, reference_weight=0.0 if reference is None else reference.weight)
+                        ends_share=self.ends_share, **ref,
+                        reference_weight=0.0 if reference is None else reference.weight)
         t_model = time.perf_counter() - t0  # part of the build time, as in milp
         res = backends.solve(prog, backend, time_limit_s=self.time_limit_s, verbose=self.verbose)
         n = problem.n_segments  # a reference weight appends auxiliary variables after x
@@ -406,7 +410,8 @@ class LP(Formulation):
                 stage1 = order_lp(problem, order, kinematic=self.kinematic,
                                   a_max_mps2=self.a_max_mps2,
                                   ratio_share=self.ratio_share,
-                                  rigid_share=self.rigid_share, **ref)
+                                  rigid_share=self.rigid_share,
+                                  ends_share=self.ends_share, **ref)
             # The solver may exceed the budget row by its tolerance (~1e-7 relative): ask for
             # 1e-6 relative less, and keep stage 1 if the answer still overshoots.
             stage2 = _variation_lp(

@@ -34,6 +34,7 @@ from .plans import Plan
 __all__ = ["drivable_plan", "over_limits"]
 
 _LIMIT_RTOL = 1e-6  # as the smoothers count: up to a relative 1e-6 over is within
+ENDS_SHARE = 1.0  # the start and stop rows' share of a_max for a vehicle at the first level
 
 
 def over_limits(result: Plan) -> np.ndarray:
@@ -76,21 +77,31 @@ def drivable_plan(problem, *, rounds: int = 8, ordering: str = "heuristic", **lp
         raise ValueError(f"rounds must be at least 1, got {rounds!r}")
     safe = formulations.create("lp", {}).ratio_share  # the min-jerk share
     V = problem.n_vehicles
-    level = np.zeros(V, dtype=int)  # 0: whole a_max, 1: safe at rigid boundaries, 2: safe
+    # per vehicle a level of (ends, ratio, rigid) shares, raised for a vehicle over its
+    # limits; the first level's ends share is ENDS_SHARE
+    ladder = np.array(
+        [[ENDS_SHARE, 1.0, 1.0], [safe, 1.0, 1.0], [safe, 1.0, safe], [safe, safe, safe]]
+    )
+    level = np.zeros(V, dtype=int)
     best = None
     for n in range(1, rounds + 1):
-        ratio = tuple(np.where(level >= 2, safe, 1.0))
-        rigid = tuple(np.where(level >= 1, safe, 1.0))
+        ends, ratio, rigid = (tuple(x) for x in ladder[level].T)
         schedule = solve(
-            problem, "lp", ordering=ordering, ratio_share=ratio, rigid_share=rigid, **lp_options
+            problem,
+            "lp",
+            ordering=ordering,
+            ratio_share=ratio,
+            rigid_share=rigid,
+            ends_share=ends,
+            **lp_options,
         )
         result = smooth(schedule, "zone_spline")
         over = over_limits(result)
         if best is None or over.size < best[1].size:
             best = (result, over, n)
-        if over.size == 0 or np.all(level[over] >= 2):
+        if over.size == 0 or np.all(level[over] >= len(ladder) - 1):
             break
-        level[over] = np.minimum(level[over] + 1, 2)
+        level[over] = np.minimum(level[over] + 1, len(ladder) - 1)
     result, over, n = best
     fallback = False
     if over.size:
