@@ -230,14 +230,18 @@ class LP(Formulation):
     a_max_mps2
         Acceleration limit for vehicles that carry none (only with ``kinematic``): with it,
         every vehicle gets rows.
-    ratio_share
-        Share of a_max the ratio rows between consecutive speeds allow, one for all
-        vehicles or a sequence of one per vehicle (only with ``kinematic``; see
-        :func:`formulations.kinematic_rows.speed_ratio`). The default,
-        the min-jerk share 0.69, is what the ``spline`` smoother needs; ``1.0`` with the
-        ``zone_spline`` smoother stayed within the limits on the warehouse scenarios with
-        a 0.6–1.8 % shorter mean travel time (``python -m benchmarks.drivability
-        --zones``).
+    ratio_share, rigid_share, ends_share
+        Shares of a_max (only with ``kinematic``; each one for all vehicles or a sequence
+        of one per vehicle): of the ratio rows between consecutive speeds, of the ratio
+        rows at the rigid boundaries (two kept boundaries in a row, see
+        :func:`formulations.kinematic_rows.rigid_boundaries`; ``None``: ``ratio_share``)
+        and of the start and stop rows. The defaults, the min-jerk share 0.69, are what
+        the ``spline`` smoother needs, which keeps every segment time. The ``zone_spline``
+        smoother keeps only the zone-boundary times and can take the whole a_max where a
+        vehicle has room: :func:`traffic_opt.drivable.drivable_plan` starts there and
+        lowers the shares vehicle by vehicle (``python -m benchmarks.drivability
+        --zones``). The order search's relaxation (``ordering="improve"``) keeps the
+        default start and stop rows whatever ``ends_share`` says.
     diagnose
         For an infeasible order, find the zones that make it so (an IIS by deletion, in
         ``schedule.diagnosis``; seconds on large problems, and skipped, as the message

@@ -93,3 +93,21 @@ def test_lp_takes_the_shares():
     # the rows hold: consecutive speeds within the ratio 3 (a, b)
     same = np.flatnonzero(p.segment_vehicle[1:] == p.segment_vehicle[:-1])
     assert np.all(np.maximum(v[same] / v[same + 1], v[same + 1] / v[same]) <= 3 + 1e-9)
+
+
+@pytest.mark.parametrize("share", [1.0, 0.5])
+def test_ends_share_by_hand(share):
+    # one vehicle from rest, four unit segments, v_max high enough that only a binds:
+    # reaching the end of segment k takes at least sqrt(2 (k + 1) / a) with a = share·a_max,
+    # and from the entry of segment k the stop at the goal 4 − k away sqrt(2 (4 − k) / a)
+    n = 4
+    p = Problem((Vehicle("a", np.ones(n), np.full(n, 0.05), np.full(n, 10.0), a_max_mps2=1.0),))
+    a, b = kinematic_constraints(p, parts=("ends",), ends_share=share)
+    d = a.toarray()
+    start = [-np.sqrt(2.0 * (k + 1) / share) for k in range(n)]
+    end = [-np.sqrt(2.0 * (n - k) / share) for k in range(n)]
+    np.testing.assert_allclose(sorted(b), sorted(start + end))
+    for row, rhs in zip(d, b):  # every row is −Σ ℓ_j x_j over a run of segments
+        assert set(np.round(row, 12)) <= {0.0, -1.0}
+        run = np.flatnonzero(row)
+        assert np.all(np.diff(run) == 1) and (run[0] == 0 or run[-1] == n - 1)

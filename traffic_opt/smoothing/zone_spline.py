@@ -4,42 +4,48 @@ Method
 ------
 The ``spline`` smoother keeps every segment entry time ``τ_k``: ``s(τ_k)`` is the arc length
 at the start of segment ``k``. The collision-free guarantee needs far less: a vehicle must
-be before a zone until its planned entry and past it by its planned exit. So here only the
-*kept* boundaries keep their position at their knot time: the path start and end, the rest
-nodes (at rest, ``v = a = 0``) and every boundary where one of the vehicle's zone
-occupancies starts or ends (``Conflict.segments``). At the other segment boundaries the
-position at the knot is an unknown of the same convex QP (its knots and their times are the
-``spline``'s), so the trajectory may pass such a boundary earlier or later than the schedule
-said. The QP is the ``spline``'s on a relabelling of the paper's pieces: the segments
-between two kept boundaries form one stretch, whose inner boundaries are free knots, as the
-three-phase knots inside a segment are for ``spline``.
+be before a zone until its planned entry and past it by its planned exit. Here every
+boundary gets a code (:func:`boundary_codes`):
 
-The smoothed trajectory's passage time at every boundary (the root of ``s(t) = S_k``; ``s``
-is nondecreasing since ``v ≥ 0`` is certified exactly) then gives the plan's schedule: the
-speeds ``ℓ_k / (τ'_{k+1} − τ'_k)``, whose entry times are ``τ'``. The kept boundaries'
-``τ'`` are the input schedule's ``τ`` exactly, so every zone occupancy, every crossing order
-and every arrival time is the input schedule's, and so is the mean travel time.
+* ``KEPT``, ``s(τ_k) = S_k`` as in ``spline``: the path ends, the rest nodes (at rest) and,
+  by default, every boundary where one of the vehicle's zone occupancies starts or ends
+  (``zones_exact=False``: the entry ``BEFORE`` and the exit ``PASSED`` instead);
+* ``PASSED``, ``s(τ_k) ≥ S_k``, and ``BEFORE``, ``s(τ_k) ≤ S_k``: the entry and the exit of a
+  segment at ``v_max`` (it then takes at least its schedule time; the reverse at ``v_min``);
+* ``FREE``: the position at the knot is an unknown.
+
+The QP is the ``spline``'s (same knots, same knot times, same ``∫ j²``, Bernstein rows for
+``v ≥ 0`` and the limits) on a relabelling of the paper's pieces: the segments between two
+``KEPT`` boundaries form one stretch whose inner boundaries are free knots, as the
+three-phase knots inside a segment are for ``spline``; ``PASSED`` / ``BEFORE`` add one
+linear row on the knot's position (:func:`knot_rows`). So the smoother can spread a speed
+change over the neighbouring segments instead of making it at a fixed point in time.
+
+The trajectory's passage time at every boundary (the root of ``s(t) = S_k``, by bisection:
+``s`` is nondecreasing since ``v ≥ 0`` is certified exactly) gives the plan's schedule: the
+speeds ``ℓ_k / (τ'_{k+1} − τ'_k)``, whose entry times are ``τ'``. A vehicle whose retimed
+speeds leave their bounds ``[v_min, v_max]`` is smoothed again with the durations of the
+offending segments bounded by their schedule's (twice), then with every boundary of their
+stretches kept; a vehicle over its limits, or still out of bounds, gets the ``spline``
+trajectory with every ``τ_k`` kept whenever that one is better.
 
 Guarantees
 ----------
-* Every returned plan's trajectory of a vehicle passes each of its zone-boundary positions
-  exactly at the input schedule's time of that boundary, and ``v ≥ 0`` throughout: before
-  its planned entry a vehicle is not past the zone's entry, after its planned exit it is
-  past the zone's exit. The zone intervals are therefore those of the input schedule, which
-  :func:`traffic_opt.verify` re-checks from the returned schedule (with the plane distance
-  in geometric problems).
-* A vehicle is retimed only if its retimed speeds lie within its segments' ``[v_min,
-  v_max]`` (the schedule's bounds, which the verifier checks) and its trajectory is at
-  least as good as what ``spline`` gives it with every ``τ_k`` kept (within the limits, or
-  a smaller excess). Every other vehicle gets the ``spline`` result with its ``τ_k`` kept.
-  With ``time_limit_s`` both QPs share the budget.
-* The returned :class:`~traffic_opt.smoothing.SmootherResult` carries the retimed schedule
-  (``schedule``); :func:`traffic_opt.smooth` verifies the plan against it.
+* A vehicle is at each ``KEPT`` boundary exactly at the input schedule's time of it, at or
+  past a ``PASSED`` one, at or before a ``BEFORE`` one, with ``v ≥ 0`` throughout. So its zone
+  occupancies lie within the input schedule's (the same intervals with ``zones_exact``),
+  and the crossing orders and arrival times are the input's, as is the mean travel time.
+* The retimed speeds lie within the bounds (to a relative 1e-12); only then is a vehicle
+  retimed. The returned :class:`~traffic_opt.smoothing.SmootherResult` carries the retimed
+  schedule (``schedule``, ``None`` when no vehicle was retimed), and
+  :func:`traffic_opt.smooth` verifies the plan against it: zones, speeds, kept times,
+  limits and, in geometric problems, the plane distance, all re-derived independently.
+* With ``time_limit_s`` all QPs share the budget, as in ``spline``.
 
-What the freedom buys is measured, not proven: with the LP's ratio rows at the whole
-``a_max`` (``LP(ratio_share=1.0)``) the warehouse scenarios stay within ``a_max`` and
-``j_max`` where ``spline`` needs the 0.69 min-jerk share (``python -m
-benchmarks.drivability --decompose``; see ``docs/spline.md``).
+What the freedom buys is measured, not proven: with the LP's ratio and start/stop rows at
+the whole ``a_max`` (:func:`traffic_opt.drivable.drivable_plan`) the 30-AGV warehouse
+scenarios stayed within ``a_max`` and ``j_max`` where ``spline`` needs the 0.69 min-jerk
+share (``python -m benchmarks.drivability --zones``; ``docs/spline.md``).
 """
 
 from __future__ import annotations
