@@ -107,7 +107,9 @@ def test_ends_share_by_hand(share):
     start = [-np.sqrt(2.0 * (k + 1) / share) for k in range(n)]
     end = [-np.sqrt(2.0 * (n - k) / share) for k in range(n)]
     np.testing.assert_allclose(sorted(b), sorted(start + end))
-    for row, rhs in zip(d, b):  # every row is −Σ ℓ_j x_j over a run of segments
+    for row, rhs in zip(d, b):  # every row is −Σ ℓ_j x_j over a run from a path end
         assert set(np.round(row, 12)) <= {0.0, -1.0}
         run = np.flatnonzero(row)
         assert np.all(np.diff(run) == 1) and (run[0] == 0 or run[-1] == n - 1)
+        # its distance is the run's length (unit segments): from rest or to rest
+        assert rhs == pytest.approx(-np.sqrt(2.0 * run.size / share))
