@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from scipy.optimize import brentq
 
 import traffic_opt as to
@@ -182,3 +184,93 @@ def test_without_zones_or_limits_it_is_the_spline():
     assert res.schedule is None
     ref = to.smooth(s, "spline").trajectories[0]
     np.testing.assert_allclose(res.trajectories[0].coeffs, ref.coeffs, atol=1e-9)
+
+
+@st.composite
+def _limited_crossings(draw):
+    from traffic_opt.synthetic import crossing_lanes
+
+    n = draw(st.integers(2, 5))
+    return crossing_lanes(
+        n,
+        n_segments=draw(st.integers(14, 22)),
+        v_min_mps=draw(st.floats(0.02, 0.2)),
+        release_spread_s=draw(st.floats(0.0, 6.0)),
+        a_max_mps2=draw(st.sampled_from([0.5, 1.0])),
+        j_max_mps3=draw(st.sampled_from([1.0, 2.0])),
+        seed=draw(st.integers(0, 10_000)),
+    )
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_limited_crossings(), st.booleans())
+def test_every_plan_is_verified_and_keeps_its_kept_times(p, zones_exact):
+    s = to.solve(p, "lp", ordering="heuristic", ratio_share=1.0, ends_share=1.0)
+    pl = to.smooth(s, "zone_spline", zones_exact=zones_exact)  # raises if unsafe
+    assert pl.report.ok
+    codes = boundary_codes(p, s.speed_mps, zones_exact=zones_exact)
+    t_in, t_new = s.times_s, pl.schedule.times_s
+    for i, code in enumerate(codes):
+        sl = slice(p.time_offsets[i], p.time_offsets[i + 1])
+        a, b = t_in[sl], t_new[sl]
+        retimed = not np.array_equal(a, b)
+        if retimed:  # KEPT exactly, PASSED no later, BEFORE no sooner
+            np.testing.assert_allclose(b[code == KEPT], a[code == KEPT], rtol=0, atol=1e-9)
+            assert np.all(b[code == PASSED] <= a[code == PASSED] + 1e-9)
+            assert np.all(b[code == BEFORE] >= a[code == BEFORE] - 1e-9)
+    assert abs(pl.schedule.mean_travel_time_s - s.mean_travel_time_s) < 1e-9
+
+
+def test_rest_nodes_stay_at_rest():
+    # a stop-and-turn between the two segments: KEPT, at rest at its time
+    p = Problem(
+        (
+            Vehicle(
+                "a",
+                [3.0, 3.0, 3.0],
+                [0.05] * 3,
+                [1.5] * 3,
+                stop_boundaries=[2],
+                a_max_mps2=1.0,
+                j_max_mps3=2.0,
+            ),
+        )
+    )
+    assert boundary_codes(p)[0].tolist() == [KEPT, FREE, KEPT, KEPT]
+    s = to.solve(p, "lp", ratio_share=1.0, ends_share=1.0)
+    pl = to.smooth(s, "zone_spline")
+    assert pl.report.ok and pl.status == "optimal"
+    tr, tau = pl.trajectories[0], pl.schedule.times_s
+    np.testing.assert_allclose(tau[[0, 2, 3]], s.times_s[[0, 2, 3]], atol=1e-9)
+    k = int(np.searchsorted(tr.knots_s, tau[2]))  # the knot at the rest node
+    c = np.asarray(tr.coeffs)
+    assert abs(c[k, 1]) < 1e-9  # v = 0 at the start of the piece after the rest node
+
+
+def test_the_time_budget_stops_the_rounds_and_the_plan_stays_safe(monkeypatch):
+    """A fake clock that every QP solve advances by 50 ms: with a 60 ms budget the rounds
+    stop, and the plan still passes every safety check (kept times, zones, v ≥ 0)."""
+    import types
+
+    from traffic_opt.smoothing import spline, spline_qp, spline_solve, zone_spline
+
+    from .test_smoothers import make_schedule
+
+    # limits no schedule meets: many rounds (as in test_spline)
+    s = make_schedule(3, 2, 14, 0.2, a_max_mps2=0.01, j_max_mps3=0.01)
+    real = spline_qp.solve_qp
+    clock = [0.0]
+
+    def slow(*args, **kw):
+        clock[0] += 0.05
+        return real(*args, **kw)
+
+    fake = types.SimpleNamespace(perf_counter=lambda: clock[0])
+    monkeypatch.setattr(spline_qp, "solve_qp", slow)
+    for module in (spline, spline_qp, spline_solve, zone_spline):
+        monkeypatch.setattr(module, "time", fake)
+    assert not to.smooth(s, "zone_spline").smoother_timed_out
+    pl = to.smooth(s, "zone_spline", time_limit_s=0.06)
+    assert pl.smoother_timed_out and pl.report.ok
+    assert pl.status == "limits_exceeded"
+    assert "time_limit" in {i.status for i in pl.smoother_info}
