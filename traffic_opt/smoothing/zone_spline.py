@@ -168,14 +168,24 @@ def passage_times(
     bisection cannot miss it; 80 halvings reach the rounding of the piece's duration). On a
     stretch at rest exactly at ``S`` any time of the stretch is a root.
     """
+    j = _piece_of(coeffs, positions_m)
+    return knots_s[j] + _bisect(coeffs[j], np.diff(knots_s)[j], positions_m, iterations)
+
+
+def _piece_of(coeffs: np.ndarray, positions_m: np.ndarray) -> np.ndarray:
+    """The piece of a nondecreasing trajectory that reaches each position (by start)."""
     s0 = coeffs[:, 0]
-    j = np.clip(np.searchsorted(s0, positions_m, side="right") - 1, 0, s0.size - 1)
-    c, lo, hi = coeffs[j], np.zeros(j.size), np.diff(knots_s)[j]
+    return np.clip(np.searchsorted(s0, positions_m, side="right") - 1, 0, s0.size - 1)
+
+
+def _bisect(c: np.ndarray, h: np.ndarray, positions_m: np.ndarray, iterations: int = 80):
+    """Local times in ``[0, h]`` where the pieces ``c`` reach ``positions_m`` (bisection)."""
+    lo, hi = np.zeros(h.size), np.array(h, dtype=float)
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
         below = poly_eval(c, mid) < positions_m
         lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
-    return knots_s[j] + 0.5 * (lo + hi)
+    return 0.5 * (lo + hi)
 
 
 class ZoneSplineSmoother(SplineSmoother):
@@ -273,12 +283,17 @@ class ZoneSplineSmoother(SplineSmoother):
                 got[4],
             )
             again = []
+            # (the paper's trajectory keeps every τ_k, as does a path all KEPT)
+            moved = [
+                n
+                for n, i in enumerate(todo)
+                if inf_s[n].source == "spline" and np.any(codes[i] != KEPT)
+            ]
+            speeds = _retimed_speeds(problem, todo[moved], [out_s[n] for n in moved], codes, times)
             for n, i in enumerate(todo):
                 exc = _excess(inf_s[n], a_max[i], j_max[i])
-                v_new, bad = None, np.zeros(0, dtype=int)
-                # (the paper's trajectory keeps every τ_k, as does a path all KEPT)
-                if inf_s[n].source == "spline" and np.any(codes[i] != KEPT):
-                    v_new = self._retimed_speeds(problem, i, out_s[n], codes[i], times)
+                v_new, bad = speeds.get(int(i)), np.zeros(0, dtype=int)
+                if v_new is not None:
                     a, b = problem.offsets[i], problem.offsets[i + 1]
                     bad = np.flatnonzero(
                         ~(
@@ -352,21 +367,34 @@ class ZoneSplineSmoother(SplineSmoother):
         new = schedule.with_(speed_mps=speed) if retimed else None
         return SmootherResult(out, info, timed_out, self.continuous, schedule=new)
 
-    @staticmethod
-    def _retimed_speeds(problem, i, traj, code, times) -> np.ndarray:
-        """Vehicle ``i``'s speeds ``ℓ_k / Δτ'_k`` from the passage times of ``traj``, with
-        the kept boundaries at their schedule times exactly."""
-        veh = problem.vehicles[i]
-        t = np.array(times[problem.time_offsets[i] : problem.time_offsets[i + 1]])
-        free = np.flatnonzero(code != KEPT)
-        if free.size:
-            t[free] = passage_times(
-                np.asarray(traj.knots_s), np.asarray(traj.coeffs), veh.segment_start_m[free]
-            )
-        dt = np.diff(t)
+
+def _retimed_speeds(problem, vidx, trajectories, codes, times) -> dict:
+    """Per vehicle ``i`` of ``vidx`` (with its trajectory), its speeds ``ℓ_k / Δτ'_k`` from
+    the passage times, the ``KEPT`` boundaries at their schedule times exactly: one
+    vectorised bisection for all of them."""
+    parts = []
+    for i, tr in zip(vidx, trajectories):
+        free = np.flatnonzero(codes[i] != KEPT)
+        c, k = np.asarray(tr.coeffs), np.asarray(tr.knots_s)
+        pos = problem.vehicles[i].segment_start_m[free]
+        j = _piece_of(c, pos)
+        parts.append((int(i), free, c[j], np.diff(k)[j], k[j], pos))
+    if not parts:
+        return {}
+    t = np.concatenate([p[4] for p in parts]) + _bisect(
+        np.concatenate([p[2] for p in parts]),
+        np.concatenate([p[3] for p in parts]),
+        np.concatenate([p[5] for p in parts]),
+    )
+    out, at = {}, 0
+    for i, free, *_ in parts:
+        tv = np.array(times[problem.time_offsets[i] : problem.time_offsets[i + 1]])
+        tv[free], at = t[at : at + free.size], at + free.size
+        dt = np.diff(tv)
         a, b = problem.offsets[i], problem.offsets[i + 1]
         with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(dt > 0, problem.length_m[a:b] / dt, np.nan)
+            out[i] = np.where(dt > 0, problem.length_m[a:b] / dt, np.nan)
+    return out
 
 
 def _excess(info, a_max: float, j_max: float) -> float:
