@@ -247,6 +247,8 @@ def smooth(schedule: Schedule, smoother="spline", **options) -> Plan:
     result = model.smooth(schedule)
     elapsed = time.perf_counter() - t0
     if result.schedule is not None:  # retimed between the zone boundaries (zone_spline)
+        if result.schedule.problem is not schedule.problem or not result.schedule.ok:
+            raise SolverError(f"the {name!r} smoother returned a schedule of another problem")
         schedule = result.schedule
     draft = Plan(
         schedule,

@@ -274,3 +274,22 @@ def test_the_time_budget_stops_the_rounds_and_the_plan_stays_safe(monkeypatch):
     assert pl.smoother_timed_out and pl.report.ok
     assert pl.status == "limits_exceeded"
     assert "time_limit" in {i.status for i in pl.smoother_info}
+
+
+def test_smooth_refuses_a_schedule_of_another_problem():
+    # a smoother whose retimed schedule belongs to another problem is a bug: never a plan
+    from traffic_opt.smoothing import Smoother, SmootherResult
+
+    p, q = _graded(), _graded()
+    s = to.solve(p, "lp", ordering="heuristic")
+    other = to.solve(q, "lp", ordering="heuristic")
+
+    class Wrong(Smoother):
+        name = "wrong"
+
+        def smooth(self, schedule):
+            res = to.smooth(schedule, "spline")
+            return SmootherResult(res.trajectories, schedule=other)
+
+    with pytest.raises(to.SolverError, match="another problem"):
+        to.smooth(s, Wrong())

@@ -80,7 +80,8 @@ class Smoother:
         """One trajectory per vehicle, in the problem's vehicle order, with diagnostics.
 
         Every segment entry time ``τ_k`` of the schedule is a knot of the vehicle's
-        trajectory, and ``s(τ_k)`` is the arc length at the segment start.
+        trajectory, and ``s(τ_k)`` is the arc length at the segment start (or, when the
+        result carries a retimed ``schedule``, at that schedule's entry times).
         """
         if type(self).trajectories is Smoother.trajectories:
             raise NotImplementedError(
