@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from traffic_opt.errors import ProblemError
 from traffic_opt.kinematics import min_travel_time, rest_to_rest_time
 from traffic_opt.problem import Problem
 
@@ -112,6 +113,18 @@ def rigid_boundaries(problem: Problem) -> np.ndarray:
     prev = np.r_[True, z[:-1] | ~same]  # (a path start has no ratio row)
     nxt = np.r_[z[1:] | ~same, True]  # the last segment's exit is the path end
     return z & (prev | nxt)
+
+
+def _shares(problem: Problem, value, name: str) -> np.ndarray:
+    """One share of a_max per vehicle from a number or a sequence, each in (0, 1]."""
+    try:
+        out = np.broadcast_to(np.asarray(value, dtype=float), (problem.n_vehicles,))
+    except (TypeError, ValueError):
+        raise ProblemError(f"expected a number or one per vehicle "
+                           f"({problem.n_vehicles}), got {value!r}", name) from None
+    if not np.all((out > 0) & (out <= 1)):
+        raise ProblemError(f"expected shares of a_max in (0, 1], got {value!r}", name)
+    return out
 
 
 def _vehicle_array(problem: Problem, name: str, default: float | None = None) -> np.ndarray:
@@ -336,9 +349,8 @@ def kinematic_constraints(
         raise ValueError(f"parts: expected some of {KINEMATIC_PARTS}, got {sorted(unknown)}")
     a_max = _vehicle_array(problem, "a_max_mps2", a_max_default_mps2)
     j_max = _vehicle_array(problem, "j_max_mps3")
-    share = np.broadcast_to(np.asarray(ratio_share, dtype=float), (problem.n_vehicles,))
-    rigid = share if rigid_share is None else np.broadcast_to(
-        np.asarray(rigid_share, dtype=float), (problem.n_vehicles,))
+    share = _shares(problem, ratio_share, "ratio_share")
+    rigid = share if rigid_share is None else _shares(problem, rigid_share, "rigid_share")
     veh, ell, vmax = problem.segment_vehicle, problem.length_m, problem.v_max_mps
     local = np.arange(problem.n_segments) - problem.offsets[veh]
     rows = []
@@ -374,7 +386,7 @@ def kinematic_constraints(
                           np.concatenate((np.full(k.size, 2.0), -r1, -r1)), np.zeros(k.size),
                           (veh[k], np.full(k.size, 2), local[k])))
     if "ends" in parts:
-        ends = np.broadcast_to(np.asarray(ends_share, dtype=float), (problem.n_vehicles,))
+        ends = _shares(problem, ends_share, "ends_share")
         rows += _end_rows(problem, ends * a_max, MIN_JERK_JERK_SHARE * j_max)
     a, b = _assemble(problem, rows)
     lo, hi = bounds(problem)

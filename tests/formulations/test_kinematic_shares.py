@@ -113,3 +113,20 @@ def test_ends_share_by_hand(share):
         assert np.all(np.diff(run) == 1) and (run[0] == 0 or run[-1] == n - 1)
         # its distance is the run's length (unit segments): from rest or to rest
         assert rhs == pytest.approx(-np.sqrt(2.0 * run.size / share))
+
+
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [
+        ("ratio_share", -1.0),
+        ("ratio_share", 1.5),
+        ("rigid_share", 0.0),
+        ("ends_share", (1.0, 1.0, 1.0)),
+        ("ends_share", "x"),
+    ],
+)
+def test_bad_shares_name_the_option(option, value):
+    p = _line(3, ("a", "b"))
+    with pytest.raises(to.ProblemError, match=option) as err:
+        to.solve(p, "lp", **{option: value})
+    assert err.value.path == option
