@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from traffic_opt.errors import ProblemError
 from traffic_opt.kinematics import min_travel_time, rest_to_rest_time
 from traffic_opt.problem import Problem
 
@@ -29,7 +30,9 @@ __all__ = [
     "necessary_kinematic_constraints",
     "notch_ratio",
     "ramp_times",
+    "rigid_boundaries",
     "speed_ratio",
+    "zone_entry_mask",
 ]
 
 # Min-jerk profiles need more peak acceleration than bang-bang ones for the same manoeuvre:
@@ -38,16 +41,19 @@ __all__ = [
 MIN_JERK_ACCEL_SHARE = 4.0 / (10.0 / np.sqrt(3.0))
 
 
-def speed_ratio(a_max_mps2: float, v_max_mps: np.ndarray, length_m: np.ndarray) -> np.ndarray:
+def speed_ratio(a_max_mps2: float, v_max_mps: np.ndarray, length_m: np.ndarray,
+                share: float = MIN_JERK_ACCEL_SHARE) -> np.ndarray:
     """Largest admissible ratio ρ between the speeds of two consecutive segments.
 
     Changing speed from v to v/ρ (or back) over a distance ℓ needs an acceleration of at
     least |v² − v²/ρ²| / (2ℓ) ≤ v_max² (1 − 1/ρ²) / (2ℓ). Keeping that below a = share·a_max
     gives ρ = 1 / sqrt(1 − 2 a ℓ / v_max²), and no limit (∞) when 2 a ℓ ≥ v_max², i.e. when a
     full stop fits within ℓ. ℓ is the shorter of the two segments (the change is spread over
-    about one segment length around their common boundary).
+    about one segment length around their common boundary). ``share`` is the min-jerk share
+    by default (what ``spline``, which keeps every segment time, needs); ``zone_spline``
+    lets the boundaries between zones float and stays within a_max with ``share = 1``.
     """
-    a = MIN_JERK_ACCEL_SHARE * a_max_mps2
+    a = share * a_max_mps2
     q = 1.0 - 2.0 * a * length_m / v_max_mps**2
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(q > 0, 1.0 / np.sqrt(q), np.inf)
@@ -82,6 +88,43 @@ def notch_ratio(a_max_mps2: float, v_max_mps: np.ndarray, length_m: np.ndarray) 
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(c < 0.25, (1.0 - np.sqrt(np.maximum(1.0 - 4.0 * c, 0.0))) / (2.0 * c),
                         np.inf)
+
+
+def zone_entry_mask(problem: Problem) -> np.ndarray:
+    """Per flat segment k, whether a zone occupancy starts or ends at its entry, or it is
+    the first segment of its path: the boundaries whose times the ``zone_spline``
+    smoother keeps (besides the path ends and the rest nodes)."""
+    mask = np.zeros(problem.n_segments + 1, dtype=bool)
+    index = {vid: i for i, vid in enumerate(problem.vehicle_ids)}
+    for z in problem.conflicts:
+        for vid, (first, last) in zip(z.vehicles, z.segments):
+            off = problem.offsets[index[vid]]
+            mask[[off + first, off + last + 1]] = True
+    return mask[:-1] | np.isin(np.arange(problem.n_segments), problem.offsets[:-1])
+
+
+def rigid_boundaries(problem: Problem) -> np.ndarray:
+    """Per flat segment k, whether its entry is a *rigid* boundary: a zone boundary
+    (:func:`zone_entry_mask`) next to another boundary whose time ``zone_spline`` keeps
+    (a zone boundary or a path end one segment away). A speed change there cannot be
+    spread over the neighbouring segments."""
+    z = zone_entry_mask(problem)
+    same = problem.segment_vehicle[1:] == problem.segment_vehicle[:-1]
+    prev = np.r_[True, z[:-1] | ~same]  # (a path start has no ratio row)
+    nxt = np.r_[z[1:] | ~same, True]  # the last segment's exit is the path end
+    return z & (prev | nxt)
+
+
+def _shares(problem: Problem, value, name: str) -> np.ndarray:
+    """One share of a_max per vehicle from a number or a sequence, each in (0, 1]."""
+    try:
+        out = np.broadcast_to(np.asarray(value, dtype=float), (problem.n_vehicles,))
+    except (TypeError, ValueError):
+        raise ProblemError(f"expected a number or one per vehicle "
+                           f"({problem.n_vehicles}), got {value!r}", name) from None
+    if not np.all((out > 0) & (out <= 1)):
+        raise ProblemError(f"expected shares of a_max in (0, 1], got {value!r}", name)
+    return out
 
 
 def _vehicle_array(problem: Problem, name: str, default: float | None = None) -> np.ndarray:
@@ -262,7 +305,8 @@ KINEMATIC_PARTS = ("ratio", "notch", "ends")  # the row families of kinematic_co
 
 def kinematic_constraints(
     problem: Problem, a_max_default_mps2: float | None = None,
-    parts: tuple[str, ...] = KINEMATIC_PARTS,
+    parts: tuple[str, ...] = KINEMATIC_PARTS, ratio_share=MIN_JERK_ACCEL_SHARE,
+    rigid_share=None, ends_share=MIN_JERK_ACCEL_SHARE,
 ) -> tuple[sp.csr_matrix, np.ndarray]:
     """Linear sufficient-for-drivability rows ``A x ≤ b`` (issue 6), per vehicle with a_max.
 
@@ -283,7 +327,12 @@ def kinematic_constraints(
       its length, and no ratio or dip row spans a node.
 
     Vehicles without ``a_max_mps2`` use ``a_max_default_mps2``; if that is ``None`` too they
-    get no rows. ``parts`` picks the families (``"ratio"``, ``"notch"``, ``"ends"``: the
+    get no rows. ``ratio_share`` is the share of a_max the ratio rows allow, one for all
+    or one per vehicle (see :func:`speed_ratio`; the start and end rows keep the min-jerk
+    shares); ``rigid_share`` (likewise; ``None``: ``ratio_share``) replaces it at the
+    :func:`rigid_boundaries`; ``ends_share`` (likewise) is the start and end rows' share of
+    a_max (their jerk share stays the min-jerk one). ``parts`` picks
+    the families (``"ratio"``, ``"notch"``, ``"ends"``: the
     start and end rows); all by default, fewer only to measure what each costs
     (``python -m benchmarks.drivability --decompose``). The rows come vehicle by vehicle,
     in the order of this list; the construction is vectorised over all segments of all
@@ -300,6 +349,8 @@ def kinematic_constraints(
         raise ValueError(f"parts: expected some of {KINEMATIC_PARTS}, got {sorted(unknown)}")
     a_max = _vehicle_array(problem, "a_max_mps2", a_max_default_mps2)
     j_max = _vehicle_array(problem, "j_max_mps3")
+    share = _shares(problem, ratio_share, "ratio_share")
+    rigid = share if rigid_share is None else _shares(problem, rigid_share, "rigid_share")
     veh, ell, vmax = problem.segment_vehicle, problem.length_m, problem.v_max_mps
     local = np.arange(problem.n_segments) - problem.offsets[veh]
     rows = []
@@ -310,7 +361,8 @@ def kinematic_constraints(
     # ratio rows on every boundary (k, k+1) of a vehicle with a limit
     k = np.flatnonzero((veh[1:] == veh[:-1]) & np.isfinite(a_max[veh[:-1]]) & ~rest[1:-1])
     rho = speed_ratio(a_max[veh[k]], np.maximum(vmax[k], vmax[k + 1]),
-                      np.minimum(ell[k], ell[k + 1]))
+                      np.minimum(ell[k], ell[k + 1]),
+                      np.where(rigid_boundaries(problem)[k + 1], rigid[veh[k]], share[veh[k]]))
     keep = np.isfinite(rho) & ("ratio" in parts)
     k, rho = k[keep], rho[keep]
     m = k.size
@@ -334,7 +386,8 @@ def kinematic_constraints(
                           np.concatenate((np.full(k.size, 2.0), -r1, -r1)), np.zeros(k.size),
                           (veh[k], np.full(k.size, 2), local[k])))
     if "ends" in parts:
-        rows += _end_rows(problem, MIN_JERK_ACCEL_SHARE * a_max, MIN_JERK_JERK_SHARE * j_max)
+        ends = _shares(problem, ends_share, "ends_share")
+        rows += _end_rows(problem, ends * a_max, MIN_JERK_JERK_SHARE * j_max)
     a, b = _assemble(problem, rows)
     lo, hi = bounds(problem)
     least = a.maximum(0) @ lo + a.minimum(0) @ hi  # min of each row over the bounds
