@@ -95,11 +95,11 @@ def zone_entry_mask(problem: Problem) -> np.ndarray:
     the first segment of its path: the boundaries whose times the ``zone_spline``
     smoother keeps (besides the path ends and the rest nodes)."""
     mask = np.zeros(problem.n_segments + 1, dtype=bool)
-    index = {vid: i for i, vid in enumerate(problem.vehicle_ids)}
-    for z in problem.conflicts:
-        for vid, (first, last) in zip(z.vehicles, z.segments):
-            off = problem.offsets[index[vid]]
-            mask[[off + first, off + last + 1]] = True
+    # All occupancies at once (a loop over the zones took 1.2 s at 300 jam AGVs).
+    off = problem.offsets[problem.occupancy_vehicle]
+    seg = problem.occupancy_segments
+    mask[off + seg[:, 0]] = True
+    mask[off + seg[:, 1] + 1] = True
     return mask[:-1] | np.isin(np.arange(problem.n_segments), problem.offsets[:-1])
 
 
