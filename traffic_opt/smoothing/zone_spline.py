@@ -247,6 +247,35 @@ class ZoneSplineSmoother(SplineSmoother):
         def v_max_of(i):
             return problem.v_max_mps[problem.offsets[i] : problem.offsets[i + 1]]
 
+        def run(grouped, sub, sub_h, idx, opts):
+            """The QP for the vehicles ``idx`` (pieces ``grouped`` into the QP's segments),
+            the choice per vehicle, and whether the deadline cut it."""
+            veh = [vehicles[i] for i in idx]
+            c = fleet_coefficients(
+                grouped,
+                np.arange(idx.size),
+                veh,
+                paper_cost[idx],
+                a_max[idx],
+                j_max[idx],
+                opts,
+                deadline,
+            )
+            inf_s, out_s = choose(
+                sub,
+                sub_h,
+                c[0],
+                c[1],
+                c[2],
+                veh,
+                paper_cost[idx],
+                a_max[idx],
+                j_max[idx],
+                c[3],
+                c[4],
+            )
+            return inf_s, out_s, c[5]
+
         for attempt in range(1 + _REPAIRS):
             # The stretches between KEPT boundaries are the QP's "segments": their inner
             # boundaries are free knots, with position rows where they are PASSED or BEFORE.
@@ -257,31 +286,8 @@ class ZoneSplineSmoother(SplineSmoother):
             sub, sub_h = _sub_pieces(pieces, h_all, todo)
             rows = knot_rows(problem, codes, todo, sub.segment)
             grouped = dataclasses.replace(sub, segment=lab[sub.segment])
-            sub_veh = [vehicles[i] for i in todo]
-            got = fleet_coefficients(
-                grouped,
-                np.arange(todo.size),
-                sub_veh,
-                paper_cost[todo],
-                a_max[todo],
-                j_max[todo],
-                {**options, "knot_rows": rows},
-                deadline,
-            )
-            timed_out = timed_out or got[5]
-            inf_s, out_s = choose(
-                sub,
-                sub_h,
-                got[0],
-                got[1],
-                got[2],
-                sub_veh,
-                paper_cost[todo],
-                a_max[todo],
-                j_max[todo],
-                got[3],
-                got[4],
-            )
+            inf_s, out_s, late = run(grouped, sub, sub_h, todo, {**options, "knot_rows": rows})
+            timed_out = timed_out or late
             again = []
             # (the paper's trajectory keeps every τ_k, as does a path all KEPT)
             moved = [
@@ -321,31 +327,8 @@ class ZoneSplineSmoother(SplineSmoother):
         redo = np.flatnonzero([x is None or x[0] > 0 for x in best])
         if redo.size:
             sub, sub_h = _sub_pieces(pieces, h_all, redo)
-            sub_veh = [vehicles[i] for i in redo]
-            got = fleet_coefficients(
-                sub,
-                np.arange(redo.size),
-                sub_veh,
-                paper_cost[redo],
-                a_max[redo],
-                j_max[redo],
-                options,
-                deadline,
-            )
-            timed_out = timed_out or got[5]
-            inf_s, out_s = choose(
-                sub,
-                sub_h,
-                got[0],
-                got[1],
-                got[2],
-                sub_veh,
-                paper_cost[redo],
-                a_max[redo],
-                j_max[redo],
-                got[3],
-                got[4],
-            )
+            inf_s, out_s, late = run(sub, sub, sub_h, redo, options)
+            timed_out = timed_out or late
             for n, i in enumerate(redo):
                 exc = _excess(inf_s[n], a_max[i], j_max[i])
                 if best[i] is None or exc < best[i][0]:
