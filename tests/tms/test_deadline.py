@@ -13,7 +13,7 @@ from traffic_opt.precedence import fcfs_order, heuristic_order
 from traffic_opt.schedule import Status
 from traffic_opt.sim import SimConfig, Simulation, make_tasks, mission_layout
 from traffic_opt.tms import TMS, Itinerary, VehicleState
-from traffic_opt.tms.ordering import BackgroundSearch, OrderCascade
+from traffic_opt.tms.ordering import BackgroundSearch, OrderCascade, executed_order
 
 
 def test_itineraries_built_alike_share_their_key_and_their_zone_keys(wh):
@@ -49,8 +49,9 @@ def test_the_background_search_hands_over_the_milps_order_once(wh):
     assert not search.pending and search.take_order() is None
     # The order it hands over is the MILP's optimum: its LP reaches the MILP's objective,
     # which no other order beats (all orders enumerated).
-    ids = h.problem.vehicle_ids
-    first = np.array([ids.index(order[k]) for k in h.keys])
+    # (a sequence per zone, read back as the first vehicle of every pairwise conflict)
+    first = executed_order(h.problem, h.keys, order)
+    assert np.all(first >= 0)
     lp = formulations.create("lp", {"kinematic": False, "ordering": "heuristic"})
     best = lp.solve(h.problem, order=first)
     assert best.status == Status.OPTIMAL

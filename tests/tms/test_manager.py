@@ -58,7 +58,8 @@ def test_zone_ranges_follow_the_vehicle(wh):
     p = tms.active.plan.problem
     (c,) = p.conflicts
     assert c.vehicles == ("A", "B") and c.segments == ((0, la - fa), (fb, lb))
-    assert tms.active.order and list(tms.active.order.values()) == ["A"]
+    # the order is the zone's sequence of occupancies (vehicle, global first segment)
+    assert list(tms.active.order.values()) == [(("A", fa), ("B", fb))]
     times = tms.active.plan.schedule.vehicle_times(0)
     assert times[la - fa + 1] <= tms.active.plan.schedule.vehicle_times(1)[fb] + 1e-9
     # A past the zone: the zone is dropped.
@@ -128,7 +129,7 @@ def test_held_order_restores_the_previous_plans_order(wh):
     states = [_state(tms, v, it, 1.0) for v, it in its.items()]
     horizon = tms.horizon(1.0, states)
     problem, keys = horizon.problem, horizon.keys
-    assert problem.n_conflicts > 0 and len(keys) == problem.n_conflicts
+    assert problem.n_conflicts > 0 and len(keys) == problem.n_zones
     veh = problem.conflict_vehicles
     base = fcfs_order(problem)
     forced = (problem.conflict_segments[:, :, 0] == 0).sum(axis=1) == 1
@@ -136,8 +137,10 @@ def test_held_order_restores_the_previous_plans_order(wh):
     held = tms.ordering.held_order(problem, keys, flipped, tms.active.order)
     assert held is not None
     ids = problem.vehicle_ids
+    # two-vehicle zones here: pairwise conflict c is zone c, its sequence's head goes first
+    assert problem.n_zones == problem.n_conflicts
     for c, key in enumerate(keys):
-        expect = ids.index(tms.active.order[key]) if not forced[c] else flipped[c]
+        expect = ids.index(tms.active.order[key][0][0]) if not forced[c] else flipped[c]
         assert held[c] == expect
     # and that order is the one the previous plan kept: the LP accepts it
     assert tms.ordering.feasible(problem, held)
@@ -314,7 +317,8 @@ def test_the_improvement_carries_over_from_tick_to_tick(wh):
         assert problem is tms.active.plan.problem
         # the warm start is the previous plan's order on every (unforced) zone it knew
         ids = problem.vehicle_ids
-        held = [before.order.get(k) for k in tms.horizon(t, states).keys]
+        assert problem.n_zones == problem.n_conflicts  # two-vehicle zones: zone c is pair c
+        held = [before.order.get(k, ((None,),))[0][0] for k in tms.horizon(t, states).keys]
         for c, first in enumerate(held):
             if first is not None and (problem.conflict_segments[c, :, 0] > 0).all():
                 assert ids[start[c]] == first

@@ -30,6 +30,7 @@ from traffic_opt.tms.ordering import executed_order, switch_pays
 from traffic_opt.tms.state import ActivePlan
 
 KEY = ("a", "b", "zone")  # the zone's identity across ticks (any hashable)
+A_FIRST = (("a", 2), ("b", 2))  # its crossing sequence: occupancies (vehicle, first segment)
 
 
 def crossing() -> to.Problem:
@@ -54,14 +55,14 @@ def test_the_hand_case_travel_times():
 @pytest.mark.parametrize("hold_s, pays", [(0.0, True), (0.09, True), (0.11, False), (1.0, False)])
 def test_a_switch_pays_iff_it_saves_hold_s_per_vehicle_whose_order_changes(hold_s, pays):
     p = crossing()
-    executed = executed_order(p, (KEY,), {KEY: "a"})
+    executed = executed_order(p, (KEY,), {KEY: A_FIRST})
     assert executed.tolist() == [0]
     assert switch_pays(solved(p, "a"), solved(p, "b"), executed, hold_s) is pays
 
 
 def test_a_zone_the_previous_plan_did_not_know_switches_for_free():
     p = crossing()
-    executed = executed_order(p, (KEY,), {("other", "zone"): "a"})
+    executed = executed_order(p, (KEY,), {("other", "zone"): A_FIRST})
     assert executed.tolist() == [-1]
     assert switch_pays(solved(p, "a"), solved(p, "b"), executed, 10.0)
 
@@ -77,7 +78,7 @@ def test_the_tms_keeps_the_executed_order_unless_the_switch_pays(wh, hold_s, fir
     )
     held = to.smooth(solved(p, "a"), "paper")
     tms.active = ActivePlan.of(held, 0.0, (), (KEY,), np.zeros(2))
-    assert tms.active.order == {KEY: "a"}
+    assert tms.active.order == {KEY: A_FIRST}
     plan = tms.plan(Horizon(p, (KEY,), np.zeros(2)))
     assert plan.ok
     assert p.vehicle_ids[int(plan.schedule.order_first[0])] == first

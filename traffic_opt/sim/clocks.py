@@ -51,19 +51,23 @@ def advance_clocks(tau, free, dt, prec, exit_first, entry_second, gain):
 
 
 def gates_of(active) -> tuple:
-    """The active plan's gates: per zone-sequencing row the first vehicle, the first's exit
+    """The active plan's gates: per zone-sequencing row (two consecutive occupancies of
+    different vehicles in a zone's crossing sequence) the first vehicle, the first's exit
     time ``X_a`` and the second's gate, :data:`~traffic_opt.tms.GATE_MARGIN_M` before its
     entry ``s0_b + s_b(E_b)``, with the rows grouped by the second vehicle: those of plan
     vehicle ``i`` are ``offsets[i]:offsets[i + 1]`` (so that each step slices them instead of
-    masking every row once per vehicle)."""
+    masking every row once per vehicle). Each vehicle's trajectory is evaluated once, at
+    all its entries."""
     n = 0 if active is None else len(active.ids)
     if active is None or active.precedence.size == 0:
         return np.zeros(0, dtype=int), np.zeros(0), np.zeros(0), np.zeros(n + 1, dtype=int)
     order = np.argsort(active.precedence[:, 1], kind="stable")
     first, second = active.precedence[order, 0], active.precedence[order, 1]
     entry = np.asarray(active.entry_second_s)[order]
-    trajs = active.plan.trajectories
-    where = np.array([float(active.s0_m[g] + trajs[g](e)) for g, e in
-                      zip(second.tolist(), entry.tolist())]) - GATE_MARGIN_M
     offsets = np.searchsorted(second, np.arange(n + 1))
-    return first, np.asarray(active.exit_first_s)[order], where, offsets
+    trajs = active.plan.trajectories
+    where = np.empty(entry.size)
+    for g in np.flatnonzero(np.diff(offsets)).tolist():
+        lo, hi = offsets[g], offsets[g + 1]
+        where[lo:hi] = active.s0_m[g] + np.asarray(trajs[g](entry[lo:hi]), dtype=float)
+    return first, np.asarray(active.exit_first_s)[order], where - GATE_MARGIN_M, offsets

@@ -1,12 +1,15 @@
 """The problem of one tick, rebuilt from the vehicles' states, and the continuation.
 
 The rebuild (:meth:`HorizonBuilder.build`): the current segment becomes a partial first
-segment, zones a vehicle has passed are dropped, a vehicle inside a zone gets the range
-``[0, last]`` (it goes first), and so does a vehicle *committed* to a zone (it can no longer
-stop before the zone's entry: its :func:`~traffic_opt.kinematics.stopping_distance` at
-``brake_mps2`` and ``j_max`` from its physical speed and acceleration exceeds the distance
-to :data:`GATE_MARGIN_M` before the entry; two such vehicles, or one with one inside, are
-ordered by the previous plan, else the one closer to leaving goes first), the rest nodes
+segment; the zones are places with k occupancies (:func:`~traffic_opt.tms.zones.place_table`,
+cached per set of itineraries) mapped onto the tick, vectorised over the occupancies:
+occupancies a vehicle has passed are dropped (and zones left with one vehicle), a vehicle
+inside a zone gets the range ``[0, last]`` (it goes first), and so does a vehicle
+*committed* to a zone (it can no longer stop before the zone's entry: its
+:func:`~traffic_opt.kinematics.stopping_distance` at ``brake_mps2`` and ``j_max`` from its
+physical speed and acceleration exceeds the distance to :data:`GATE_MARGIN_M` before the
+entry; two or more such vehicles in one zone are ordered by the previous plan's sequence
+of the zone, else the one closer to leaving goes first), the rest nodes
 ahead are carried over (:func:`carried_stops`), speed bounds get the acceleration caps from
 the current speed.
 With ``continuation`` the active plan's remaining segment entry times become the problem's
@@ -19,16 +22,18 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
 from formulations import Reference
 
-from ..geometry.conflicts import unchecked_conflict
+from ..geometry.conflicts import unchecked_conflicts
 from ..kinematics import mean_reachable_speed, stopping_distance
 from ..problem import Geometry, PathGeometry, Problem, Vehicle
 from .itinerary import Itinerary, readonly
 from .state import ActivePlan, VehicleState
+from .zones import PlaceTable, ZoneKeys, table_of_rows, zone_key
 
 __all__ = ["GATE_MARGIN_M", "MERGE_S", "Horizon", "HorizonBuilder", "carried_stops",
            "zone_key"]
@@ -52,10 +57,12 @@ class Horizon:
     problem
         The problem from the tick time on (vehicle ``i`` is the ``i``-th moving state).
     keys
-        One identity per conflict that is stable across ticks (:func:`zone_key`: the two
-        vehicles, their itineraries by content, the zone's first segment on each in the
-        itineraries' global numbering). The crossing order of the previous plan is
-        looked up by them (:meth:`OrderCascade.held_order
+        One identity per zone (conflict) that is stable across ticks
+        (:func:`~traffic_opt.tms.zones.place_key`: its occupancies' vehicles, itineraries by
+        content and first segments in the itineraries' global numbering), a
+        :class:`~traffic_opt.tms.zones.ZoneKeys` whose ``occupancies`` name every
+        occupancy ``(vehicle id, global first segment)``. The crossing order of the previous
+        plan, a sequence per zone, is looked up by them (:meth:`OrderCascade.held_order
         <traffic_opt.tms.ordering.OrderCascade.held_order>`).
     s_now_m
         Per vehicle the global arc length where the problem's ``s = 0`` is.
@@ -76,14 +83,6 @@ def carried_stops(itinerary: Itinerary, k0: int, n: int) -> np.ndarray:
     is standing at (``g ≤ k0``: the vehicle starts from its measured state), is dropped."""
     local = itinerary.stop_boundaries - int(k0)
     return local[(local >= 1) & (local <= n - 1)]
-
-
-def zone_key(vehicle_a: str, vehicle_b: str, itinerary_a: Itinerary, itinerary_b: Itinerary,
-             first_a: int, first_b: int) -> tuple:
-    """A zone's identity across ticks (see :attr:`Horizon.keys`): the two vehicles, their
-    itineraries by :attr:`~traffic_opt.tms.Itinerary.key`, and the zone's first segment on
-    each, in the itineraries' global numbering."""
-    return (vehicle_a, vehicle_b, itinerary_a.key, itinerary_b.key, int(first_a), int(first_b))
 
 
 @dataclass(frozen=True)
@@ -129,10 +128,11 @@ class HorizonBuilder:
     clearance_time_s: float = 0.0
     brake_mps2: float | None = None
 
-    def build(self, t_s: float, states: Sequence[VehicleState], zones: np.ndarray,
+    def build(self, t_s: float, states: Sequence[VehicleState], zones,
               active: ActivePlan | None = None) -> Horizon:
-        """The problem from ``t_s`` on for ``states``, with the zone table ``zones`` of their
-        itineraries (:func:`~traffic_opt.tms.zone_table`) and the plan being executed."""
+        """The problem from ``t_s`` on for ``states``, with the zones of their itineraries
+        (a :class:`~traffic_opt.tms.zones.PlaceTable` in the order of ``states``, or the
+        pairwise rows of :func:`~traffic_opt.tms.zone_table`) and the plan being executed."""
         ids = [st.id for st in states]
         vehicles, paths, k0s, rem = [], {}, np.empty(len(states), dtype=int), []
         for i, st in enumerate(states):
@@ -183,6 +183,8 @@ class HorizonBuilder:
                                         readonly(np.concatenate(([p_now[0]], px[j:]))),
                                         readonly(np.concatenate(([p_now[1]], py[j:]))))
             rem.append(s)
+        if not isinstance(zones, PlaceTable):  # pairwise rows (zone_table)
+            zones = table_of_rows(zones, [st.itinerary for st in states], ids)
         conflicts, key = self._map_zones(ids, states, zones, k0s, np.array(rem), active)
         geometry = Geometry(self.footprint_radius_m, paths) if self.plane_check else None
         refs = self._continuation(t_s, states, vehicles, np.array(rem), active) \
@@ -199,7 +201,7 @@ class HorizonBuilder:
             fixed = np.concatenate([np.zeros(v.n_segments, dtype=bool) if r is None else r[1]
                                     for v, r in zip(vehicles, refs)])
             reference = Reference(x_ref, fixed, self.continuation_weight)
-        return Horizon(problem, tuple(key), readonly(np.array(rem)), reference)
+        return Horizon(problem, key, readonly(np.array(rem)), reference)
 
     def _continuation(self, t_s, states, vehicles, s_now, act):
         """Per vehicle, ``(x̂, fixed)`` of the active plan's continuation, or ``None``.
@@ -254,62 +256,72 @@ class HorizonBuilder:
         fixed[0] = True
         return readonly(x), readonly(fixed)
 
-    def _map_zones(self, ids, states, zones, k0s, s_now, active):
-        if zones.size == 0:
-            return [], []
-        a, b, fa, la, fb, lb = zones.T
-        ka, kb = k0s[a], k0s[b]
-        keep = (la >= ka) & (lb >= kb)  # zones a vehicle has passed are dropped
-        a, b, fa, la, fb, lb, ka, kb = (x[keep] for x in (a, b, fa, la, fb, lb, ka, kb))
-        nfa, nla = np.maximum(fa - ka, 0), la - ka
-        nfb, nlb = np.maximum(fb - kb, 0), lb - kb
-        committed_a, committed_b = self._committed(states, s_now, a, fa, b, fb)
-        ina, inb = (fa <= ka) | committed_a, (fb <= kb) | committed_b
-        nfa, nfb = np.where(ina, 0, nfa), np.where(inb, 0, nfb)
-        both = np.flatnonzero(ina & inb)
-        drop = np.zeros(a.size, dtype=bool)
-        if both.size:
-            prev = active.order if active is not None else {}
-            for r in both.tolist():
-                ia, ib = int(a[r]), int(b[r])
-                first = prev.get(zone_key(ids[ia], ids[ib], states[ia].itinerary,
-                                          states[ib].itinerary, fa[r], fb[r]))
-                if first is None:  # the one closer to leaving the zone keeps precedence
-                    left_a = states[ia].itinerary.bounds_m[la[r] + 1] - s_now[ia]
-                    left_b = states[ib].itinerary.bounds_m[lb[r] + 1] - s_now[ib]
-                    first = ids[ia] if left_a <= left_b else ids[ib]
-                # the second keeps its own entry (a committed one is not inside yet), or
-                # the next segment when it is inside; nothing left of the zone: dropped
-                if first == ids[ia]:
-                    nfb[r] = max(int(fb[r] - kb[r]), 1)
-                    drop[r] = nlb[r] < nfb[r]
-                else:
-                    nfa[r] = max(int(fa[r] - ka[r]), 1)
-                    drop[r] = nla[r] < nfa[r]
-        keep = ~drop
-        rows = zip(a[keep].tolist(), b[keep].tolist(), nfa[keep].tolist(), nla[keep].tolist(),
-                   nfb[keep].tolist(), nlb[keep].tolist(), fa[keep].tolist(), fb[keep].tolist())
-        its = [st.itinerary for st in states]
-        conflicts, keys = [], []
-        for ia, ib, f0, l0, f1, l1, ga, gb in rows:
-            conflicts.append(unchecked_conflict((ids[ia], ids[ib]), ((f0, l0), (f1, l1))))
-            keys.append(zone_key(ids[ia], ids[ib], its[ia], its[ib], ga, gb))
+    def _map_zones(self, ids, states, table: PlaceTable, k0s, s_now, active):
+        """The tick problem's zones from the place table (vectorised over occupancies).
+
+        An occupancy the vehicle has passed is dropped, and so is a zone left with one
+        vehicle. A vehicle's first occupancy left in a zone that it is inside or committed
+        to is *forced*: range ``[0, last]``, it goes first. Two or more forced in one zone
+        (see the module notes): the one first in the previous plan's sequence, else the one
+        closest to leaving, goes first; the others keep their own entry (committed, not
+        inside) or start at their next segment (inside), and are dropped if nothing is left.
+        """
+        if table.n_zones == 0:
+            return [], ZoneKeys()
+        v, f, la = table.vehicle, table.first, table.last
+        k = k0s[v]
+        alive = la >= k
+        zone = table.zone
+        o = np.flatnonzero(alive)
+        v, zone, f, la, k = v[o], zone[o], f[o], la[o], k[o]
+        nf, nl = f - k, la - k
+        # the first occupancy left of each (zone, vehicle): occupancies are sorted by both
+        lead = np.r_[True, (zone[1:] != zone[:-1]) | (v[1:] != v[:-1])]
+        forced = lead & ((nf <= 0) | self._committed(states, s_now, v, table.entry_m[o]))
+        nf = np.where(forced, 0, nf)
+        count = np.bincount(zone[forced], minlength=table.n_zones)
+        keep = np.ones(o.size, dtype=bool)
+        for z in np.flatnonzero(count > 1).tolist():
+            rows = np.flatnonzero(forced & (zone == z))
+            prev = active.order.get(table.keys[z]) if active is not None else None
+            where = {occ: r for r, occ in enumerate(prev or ())}
+            rank = [where.get(table.occupancy_ids[o[r]], len(where)) for r in rows.tolist()]
+            left = table.exit_m[o[rows]] - s_now[v[rows]]  # the one closer to leaving
+            win = rows[np.lexsort((left, rank))[0]]
+            for r in rows.tolist():
+                if r != win:
+                    nf[r] = max(int(f[r] - k[r]), 1)
+                    keep[r] = nl[r] >= nf[r]
+        # zones left with two vehicles or more
+        o, v, zone, nf, nl = o[keep], v[keep], zone[keep], nf[keep], nl[keep]
+        if o.size == 0:
+            return [], ZoneKeys()
+        start = np.flatnonzero(np.r_[True, zone[1:] != zone[:-1]])
+        many = np.minimum.reduceat(v, start) != np.maximum.reduceat(v, start)
+        sel = np.repeat(many, np.diff(np.r_[start, zone.size]))
+        o, v, zone, nf, nl = o[sel], v[sel], zone[sel], nf[sel], nl[sel]
+        if o.size == 0:
+            return [], ZoneKeys()
+        start = np.flatnonzero(np.r_[True, zone[1:] != zone[:-1]])
+        bounds = np.r_[start, zone.size].tolist()
+        names = [ids[x] for x in v.tolist()]
+        ranges = list(zip(nf.tolist(), nl.tolist()))
+        spans = list(pairwise(bounds))
+        conflicts = unchecked_conflicts([tuple(names[i:j]) for i, j in spans],
+                                        [tuple(ranges[i:j]) for i, j in spans])
+        occ_ids = table.occupancy_ids
+        keys = ZoneKeys((table.keys[z] for z in zone[start].tolist()),
+                        (occ_ids[x] for x in o.tolist()))
         return conflicts, keys
 
-    def _committed(self, states, s_now, a, fa, b, fb):
-        """Per zone row, is vehicle ``a`` (``b``) committed: unable to stop before the point
-        :data:`GATE_MARGIN_M` before the zone's entry ``fa`` (``fb``)? (1e-9 m on the safe
-        side of the vehicles' own test.)"""
+    def _committed(self, states, s_now, v, entry_m):
+        """Per occupancy (vehicle ``v``, entry at global arc length ``entry_m``), is the
+        vehicle committed: unable to stop before the point :data:`GATE_MARGIN_M` before the
+        entry? (1e-9 m on the safe side of the vehicles' own test.)"""
         brake = self.a_max_mps2 if self.brake_mps2 is None else self.brake_mps2
         if brake is None:
-            return np.zeros(a.size, dtype=bool), np.zeros(b.size, dtype=bool)
-        v = np.array([max(float(st.v_mps), 0.0) for st in states])
+            return np.zeros(v.size, dtype=bool)
+        speed = np.array([max(float(st.v_mps), 0.0) for st in states])
         acc = np.array([float(st.a_mps2) for st in states])
-        stop = stopping_distance(v, acc, brake, self.j_max_mps3)
-        entry = [st.itinerary.bounds_m for st in states]
-
-        def committed(i, f):
-            room = np.array([entry[k][m] for k, m in zip(i.tolist(), f.tolist())]) - s_now[i]
-            return stop[i] > room - GATE_MARGIN_M - 1e-9
-
-        return committed(a, fa), committed(b, fb)
+        stop = stopping_distance(speed, acc, brake, self.j_max_mps3)
+        return stop[v] > entry_m - s_now[v] - GATE_MARGIN_M - 1e-9

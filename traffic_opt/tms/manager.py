@@ -27,7 +27,7 @@ from ..schedule import Status
 from .horizon import Horizon, HorizonBuilder
 from .ordering import ORDER_RULES, BackgroundSearch, OrderCascade, executed_order, switch_pays
 from .state import ActivePlan, TickRecord, VehicleState
-from .zones import zone_table
+from .zones import place_table, table_of_rows
 
 __all__ = ["PIPELINES", "TMS"]
 
@@ -419,13 +419,14 @@ class TMS:
         self.records.append(rec)
         return rec
 
-    def _zones_for(self, states) -> np.ndarray:
+    def _zones_for(self, states):
         key = tuple((st.id, st.itinerary.key) for st in states)
         if key != self._zone_key:
-            its = [st.itinerary for st in states]
-            self._zones = (zone_table(its, self.roadmap, self.proximity,
-                                      follow_tile_m=self.follow_tile_m)
-                           if self.coordinate else np.zeros((0, 6), dtype=int))
+            its, ids = [st.itinerary for st in states], [st.id for st in states]
+            # zones per place, k occupancies each (the rebuild maps them onto every tick)
+            self._zones = (place_table(its, self.roadmap, self.proximity, ids,
+                                       follow_tile_m=self.follow_tile_m)
+                           if self.coordinate else table_of_rows(np.zeros((0, 6)), its, ids))
             self._zone_key = key
         return self._zones
 

@@ -17,6 +17,7 @@ from ..errors import InfeasibleError, ProblemError, SolverError
 from ..precedence import fcfs_order, heuristic_order
 from ..problem import Problem
 from ..schedule import Schedule, Status
+from .zones import crossing_sequences, sequence_ranks
 
 __all__ = [
     "ORDER_RULES",
@@ -39,17 +40,22 @@ ORDER_RULES = ("fcfs", "heuristic")  # the values of ``TMS(order_rule=...)``
 
 
 def executed_order(problem: Problem, keys: Sequence, previous: dict | None) -> np.ndarray:
-    """Per conflict, the vehicle (index) that the previous plan's order ``previous``
-    (``{zone key: first vehicle id}``) sends first there, or −1 where it has none (a zone it
-    did not know): the order the vehicles are executing."""
+    """Per pairwise conflict, the vehicle (index) that the previous plan's order
+    ``previous`` (``{zone key: occupancy identities in crossing order}``, see
+    :attr:`ActivePlan.order <traffic_opt.tms.ActivePlan.order>`) sends first there, or −1
+    where it has none (a zone it did not know, or an occupancy new to it): the order the
+    vehicles are executing. ``keys`` are the problem's zone keys, a
+    :class:`~traffic_opt.tms.zones.ZoneKeys` (its ``occupancies`` name the occupancies).
+    O(occupancies) lookups and O(pairs) numpy."""
     out = np.full(problem.n_conflicts, -1, dtype=int)
-    if not previous or not keys:
+    if not previous or not keys or out.size == 0:
         return out
-    index = {v: i for i, v in enumerate(problem.vehicle_ids)}
-    held = np.array([index.get(previous.get(k), -1) for k in keys], dtype=int)
+    rank = sequence_ranks(problem, keys, previous)
+    p, q = problem.pair_occupancies[:, 0], problem.pair_occupancies[:, 1]
+    known = (rank[p] >= 0) & (rank[q] >= 0)
     veh = problem.conflict_vehicles
-    ok = (held >= 0) & ((held == veh[:, 0]) | (held == veh[:, 1]))
-    out[ok] = held[ok]
+    first = np.where(rank[p] < rank[q], veh[:, 0], veh[:, 1])
+    out[known] = first[known]
     return out
 
 
@@ -144,9 +150,12 @@ class OrderCascade:
         itinerary; the previous plan's order was feasible and the vehicles have been
         executing it, so holding it is the natural receding-horizon guess. A vehicle
         inside a zone still goes first. ``keys`` are the zones' identities across ticks (one
-        per conflict, see :class:`~traffic_opt.tms.horizon.Horizon`), ``previous`` the
-        previous plan's ``{zone key: first vehicle id}``. ``None`` when there is nothing to
-        hold (or it is ``base`` itself).
+        per zone, with its occupancies' identities, see
+        :class:`~traffic_opt.tms.horizon.Horizon`), ``previous`` the previous plan's
+        ``{zone key: occupancy identities in crossing order}``: on every pair of
+        occupancies both known to the previous sequence of their zone, the one earlier
+        there goes first. ``None`` when there is nothing to hold (or it is ``base``
+        itself).
         """
         if not previous or not keys:
             return None
@@ -221,7 +230,7 @@ class BackgroundSearch:
         """Start :meth:`OrderCascade.exact` on ``problem`` (zones named ``keys``)."""
         if self._pool is None:
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tms-milp")
-        self._problem, self._keys = problem, tuple(keys)
+        self._problem, self._keys = problem, keys
         self._future = self._pool.submit(cascade.exact, problem, kinematic=kinematic)
 
     def wait(self, timeout_s: float) -> bool:
@@ -242,15 +251,16 @@ class BackgroundSearch:
         return self._take()
 
     def take_order(self) -> dict | None:
-        """The finished search's order, ``{zone key: first vehicle id}``, taken once;
-        ``None`` if none has finished with a schedule."""
+        """The finished search's order, ``{zone key: occupancy identities in crossing
+        order}`` (its schedule's sequences), taken once; ``None`` if none has finished with
+        a schedule."""
         if self._future is None or not self._future.done():
             return None
+        keys = self._keys
         schedule = self._take()[0]
-        if schedule is None or schedule.order_first is None:
+        if schedule is None:
             return None
-        ids = schedule.problem.vehicle_ids  # order_first holds vehicle indices
-        return dict(zip(self._keys, (ids[i] for i in schedule.order_first.tolist())))
+        return crossing_sequences(schedule.problem, schedule.times_s, keys)[0]
 
     def _take(self) -> tuple[Schedule | None, str]:
         future, self._future, self._problem = self._future, None, None

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..plans import Plan
 from .itinerary import Itinerary, readonly
+from .zones import crossing_sequences
 
 __all__ = ["ActivePlan", "TickRecord", "VehicleState"]
 
@@ -68,10 +69,14 @@ class ActivePlan:
         Per vehicle: id, itinerary, and the global arc length where the plan's ``s = 0`` is.
     precedence
         Zone sequencing of the plan, rows ``(first, second)`` (vehicle indices) with
-        ``exit_first_s`` and ``entry_second_s`` (plan time): what the vehicles' local
-        controllers keep when reality lags behind the plan.
+        ``exit_first_s`` and ``entry_second_s`` (plan time), one per two consecutive
+        occupancies of different vehicles in a zone's crossing sequence (the others follow
+        by transitivity): what the vehicles' local controllers keep when reality lags
+        behind the plan.
     order
-        ``{zone key: first vehicle id}`` for the next tick's "both inside" rule.
+        ``{zone key: occupancy identities (vehicle id, global first segment) in crossing
+        order}`` (:func:`~traffic_opt.tms.zones.crossing_sequences`): the held order and
+        the next tick's "forced twice" rule.
     """
 
     plan: Plan
@@ -87,6 +92,24 @@ class ActivePlan:
     def index(self, vehicle_id: str) -> int:
         return self.ids.index(vehicle_id)
 
+    def first_of(self, vehicle_a: str, first_a: int, vehicle_b: str, first_b: int
+                 ) -> str | None:
+        """Which of two vehicles the plan sends first into a zone that starts at global
+        segment ``first_a`` of ``vehicle_a``'s itinerary and ``first_b`` of ``vehicle_b``'s:
+        the one with the earlier planned entry (one already past its entry: that one).
+        ``None`` if the plan does not know both. For callers that name zones by pairs (the
+        VDA 5050 master's locks), whose zones need not be the plan's places: a verified
+        plan enters every place of two vehicles in their crossing order."""
+        if vehicle_a not in self.ids or vehicle_b not in self.ids:
+            return None
+        sched = self.plan.schedule
+        entry = []
+        for vid, g in ((vehicle_a, first_a), (vehicle_b, first_b)):
+            i = self.ids.index(vid)
+            k = int(g) - (self.itineraries[i].n_segments - sched.problem.vehicles[i].n_segments)
+            entry.append(-np.inf if k <= 0 else float(sched.vehicle_times(i)[k]))
+        return vehicle_a if entry[0] <= entry[1] else vehicle_b
+
     def position_m(self, i: int, tau_s) -> np.ndarray:
         """Global arc length of vehicle ``i`` at plan time(s) ``tau_s``."""
         return self.s0_m[i] + self.plan.trajectories[i](tau_s)
@@ -100,18 +123,12 @@ class ActivePlan:
         sched = result.schedule
         problem = sched.problem
         ids = problem.vehicle_ids
-        if problem.n_conflicts:
-            times = sched.times_s[problem.conflict_time_indices()]  # (C, 2, 2): entry, exit
-            veh = problem.conflict_vehicles
-            a_first = (times[:, 1, 0] - times[:, 0, 1]) >= (times[:, 0, 0] - times[:, 1, 1])
-            j = np.where(a_first, 0, 1)
-            r = np.arange(veh.shape[0])
-            rows = np.stack([veh[r, j], veh[r, 1 - j]], axis=1)
-            exit_first, entry_second = times[r, j, 1], times[r, 1 - j, 0]
-            order = dict(zip(keys, (ids[i] for i in rows[:, 0].tolist())))
-        else:
-            rows, exit_first, entry_second, order = np.zeros((0, 2), dtype=int), \
-                np.zeros(0), np.zeros(0), {}
+        order, links = crossing_sequences(problem, sched.times_s, keys)
+        times = np.asarray(sched.times_s)[problem.occupancy_time_indices()] \
+            if problem.n_zones else np.zeros((0, 2))
+        veh = problem.occupancy_vehicle
+        rows = np.stack([veh[links[:, 0]], veh[links[:, 1]]], axis=1).reshape(-1, 2)
+        exit_first, entry_second = times[links[:, 0], 1], times[links[:, 1], 0]
         return cls(
             result, t_s, ids, tuple(st.itinerary for st in states),
             readonly(np.asarray(s_now, dtype=float)), readonly(rows), readonly(exit_first),

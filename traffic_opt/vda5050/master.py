@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ProblemError
-from ..tms import TMS, Itinerary, TickRecord, zone_key, zone_table
+from ..tms import TMS, Itinerary, TickRecord, zone_table
 from .orders import DEFAULTS, OrderSettings, header, order_message, topic
 from .route import Route
 from .schema import validate, validator
@@ -416,10 +416,7 @@ class MasterControl:
             else:
                 first = None
                 if act is not None:
-                    key = zone_key(
-                        self.ids[a], self.ids[b], vs[a].itinerary, vs[b].itinerary, fa, fb
-                    )
-                    who = act.order.get(key)
+                    who = act.first_of(self.ids[a], fa, self.ids[b], fb)
                     first = None if who is None else self.ids.index(who)
                 if first is None:
                     first = self._decided.get(z)
