@@ -72,10 +72,12 @@ def tick_zones(t_s: float, active) -> TickZones:
         return TickZones(float(t_s))
     problem = active.plan.problem
     veh = np.asarray(problem.conflict_vehicles, dtype=int).reshape(-1, 2)
-    s = np.zeros((veh.shape[0], 2, 2))
-    for c, pair in enumerate(problem.conflict_segments):  # pairwise conflicts (k-zones expanded)
-        for side, (first, last) in enumerate(pair.tolist()):
-            i = int(veh[c, side])
-            starts = problem.vehicles[i].segment_start_m
-            s[c, side] = active.s0_m[i] + np.array([starts[first], starts[last + 1]])
+    seg = np.asarray(problem.conflict_segments, dtype=int).reshape(-1, 2, 2)
+    # every vehicle's n + 1 segment starts, in the problem's flat time layout (vectorised
+    # over the pairwise conflicts: k-zones expand to many pairs)
+    starts = np.concatenate([v.segment_start_m for v in problem.vehicles])
+    tof = problem.time_offsets[veh]
+    s0 = np.asarray(active.s0_m)[veh]
+    s = np.stack([s0 + starts[tof + seg[:, :, 0]], s0 + starts[tof + seg[:, :, 1] + 1]],
+                 axis=-1)
     return TickZones(float(t_s), tuple(active.ids), tuple(active.itineraries), veh, s)

@@ -311,7 +311,7 @@ class HorizonBuilder:
                                         [tuple(ranges[i:j]) for i, j in spans])
         occ_ids = table.occupancy_ids
         keys = ZoneKeys((table.keys[z] for z in zone[start].tolist()),
-                        (occ_ids[x] for x in o.tolist()))
+                        (occ_ids[x] for x in o.tolist()), table, readonly(o))
         return conflicts, keys
 
     def _committed(self, states, s_now, v, entry_m):

@@ -20,7 +20,7 @@ from ..geometry.conflicts import LaneProximity, find_conflicts
 from ..geometry.roadmap import Roadmap
 from .itinerary import Itinerary, readonly
 
-__all__ = ["PlaceTable", "ZoneKeys", "crossing_sequences", "occupancy_ids", "place_key",
+__all__ = ["PlaceTable", "Sequences", "ZoneKeys", "crossing_sequences", "occupancy_ids", "place_key",
            "place_table",
            "sequence_ranks", "table_of_rows", "zone_key", "zone_table"]
 
@@ -171,17 +171,36 @@ class ZoneKeys(tuple):
     :attr:`occupancies`: the identity ``(vehicle id, global first segment)`` of every
     occupancy, in the problem's occupancy order (``Problem.occupancy_*``). Together they
     name a crossing order across ticks: ``{zone key: occupancy identities in crossing
-    order}`` (:attr:`ActivePlan.order <traffic_opt.tms.ActivePlan.order>`)."""
+    order}`` (:attr:`ActivePlan.order <traffic_opt.tms.ActivePlan.order>`).
+
+    ``table`` and ``table_index`` (optional): the :class:`PlaceTable` the zones come from and
+    every occupancy's index in it, so that a crossing order of the same table is read back
+    by array indexing (:func:`sequence_ranks`) instead of one lookup per occupancy."""
 
     occupancies: tuple = ()
+    table: PlaceTable | None = None
+    table_index: np.ndarray | None = None
 
-    def __new__(cls, keys=(), occupancies=()):
+    def __new__(cls, keys=(), occupancies=(), table=None, table_index=None):
         out = super().__new__(cls, keys)
         out.occupancies = tuple(occupancies)
+        out.table, out.table_index = table, table_index
         return out
 
     def __getnewargs__(self):
-        return (tuple(self), self.occupancies)
+        return (tuple(self), self.occupancies, self.table, self.table_index)
+
+
+class Sequences(dict):
+    """A crossing order, ``{zone key: occupancy identities in crossing order}``, with the
+    same order as ranks over a :class:`PlaceTable`'s occupancies (``table_rank``, −1 where
+    the order has none) when its zones came from ``table``."""
+
+    table: PlaceTable | None = None
+    table_rank: np.ndarray | None = None
+
+    def __reduce__(self):
+        return (Sequences, (dict(self),), {"table": self.table, "table_rank": self.table_rank})
 
 
 def place_key(ids: Sequence[str], itineraries: Sequence[Itinerary], vehicle, first) -> tuple:
@@ -305,7 +324,12 @@ def crossing_sequences(problem, times_s: np.ndarray, keys) -> tuple[dict, np.nda
     link = (zone[a] == zone[b]) & (veh[a] != veh[b])
     off = problem.zone_offsets.tolist()
     named = [occ[o] for o in seq.tolist()]
-    order = {k: tuple(named[i:j]) for k, i, j in zip(keys, off[:-1], off[1:])}
+    order = Sequences((k, tuple(named[i:j])) for k, i, j in zip(keys, off[:-1], off[1:]))
+    table, index = getattr(keys, "table", None), getattr(keys, "table_index", None)
+    if table is not None and index is not None and len(index) == veh.size:
+        rank = np.full(table.n_occupancies, -1, dtype=int)
+        rank[np.asarray(index)[seq]] = np.arange(veh.size) - problem.zone_offsets[zone[seq]]
+        order.table, order.table_rank = table, readonly(rank)
     return order, np.stack([a[link], b[link]], axis=1)
 
 
@@ -327,6 +351,9 @@ def sequence_ranks(problem, keys, previous: dict | None) -> np.ndarray:
     rank = np.full(problem.n_occupancies, -1, dtype=int)
     if not previous or not keys:
         return rank
+    table = getattr(keys, "table", None)
+    if table is not None and getattr(previous, "table", None) is table:
+        return previous.table_rank[keys.table_index]  # the same table: by its indices
     occ = occupancy_ids(problem, keys)
     off = problem.zone_offsets.tolist()
     for z, key in enumerate(keys):
