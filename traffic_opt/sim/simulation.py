@@ -12,18 +12,21 @@ states.
 Safety between ticks (the local controller)
 -------------------------------------------
 A vehicle that is behind its plan may still be in a zone when the next vehicle's plan enters
-it. So each vehicle also keeps the *zone sequencing* of the active plan: for every zone with
-plan order (a first, b second), exit time ``X_a`` and entry time ``E_b ≥ X_a``, the clocks
-keep ``τ_b ≤ τ_a + (E_b − X_a)`` while ``τ_a < X_a`` (a has not left). Then b cannot reach
-``E_b`` before a has reached ``X_a``: zone occupancy stays exclusive in real time, whatever
-the delays, and outside zones paths never come within the clearance (zones are conservative),
-so no collision is possible. The constraint binds only once a's delay exceeds the plan's
-slack ``E_b − X_a``, and b then inherits a's delay: it holds before the zone (the paper's
-"autonomous decision abilities for unexpected situations"). To keep b's speed continuous it
-approaches the limit smoothly, ``ρ_b ≤ max(0, ρ_a + k m)`` with the margin
-``m = τ_a + E_b − X_a − τ_b`` (gain ``k``, :attr:`SimConfig.coupling_gain_1ps`), and the hard
-limit is applied on top. Constraints form a graph with non-negative weights, so both limits are
-computed exactly by a few relaxation sweeps (Bellman–Ford).
+it. So each vehicle also keeps the *zone sequencing* of the active plan: a zone (a place,
+k occupancies) is crossed in a sequence, and for every two *consecutive* occupancies of
+different vehicles (a first, b second), exit time ``X_a`` and entry time ``E_b ≥ X_a``, the
+clocks keep ``τ_b ≤ τ_a + (E_b − X_a)`` while ``τ_a < X_a`` (a has not left). Then b cannot
+reach ``E_b`` before a has reached ``X_a``, and by induction along the sequence (b enters
+after a has left, and leaves after it entered) no later vehicle enters before a has left:
+zone occupancy stays exclusive in real time, whatever the delays, and outside zones paths
+never come within the clearance (zones are conservative), so no collision is possible. The
+constraint binds only once a's delay exceeds the plan's slack ``E_b − X_a``, and b then
+inherits a's delay: it holds before the zone (the paper's "autonomous decision abilities for
+unexpected situations"). To keep b's speed continuous it approaches the limit smoothly,
+``ρ_b ≤ max(0, ρ_a + k m)`` with the margin ``m = τ_a + E_b − X_a − τ_b`` (gain ``k``,
+:attr:`SimConfig.coupling_gain_1ps`), and the hard limit is applied on top. Constraints form
+a graph with non-negative weights, so both limits are computed exactly by a few relaxation
+sweeps (Bellman–Ford).
 
 Physical vehicles (the default)
 -------------------------------
@@ -34,9 +37,8 @@ slowing its clock before a braking demand it cannot meet. A plan that asks for m
 *lag* (``t − τ > 0``); the next tick plans from its physical ``s``, ``v`` and ``a``. The clocks
 above are its target: a disturbance or a hold gives a target clock, which the vehicle keeps
 when it can (a disturbance is an emergency: it may brake at up to ``a_brake``); its gates
-(below) it keeps always. A plan within
-the limits is driven exactly, as by the ideal vehicles of ``SimConfig(ideal=True)``, which
-sit at ``s_i(τ_i)`` of their clocks whatever the plan asks.
+(below) it keeps always. A plan within the limits is driven exactly, as by the ideal
+vehicles of ``SimConfig(ideal=True)``, which sit at ``s_i(τ_i)`` whatever the plan asks.
 
 With ideal vehicles the holds alone keep occupancy exclusive: every rule above is written in
 plan time, a vehicle is at ``s_b(τ_b)`` of its plan, ``b`` is in the zone only once ``τ_b ≥
@@ -47,36 +49,37 @@ be overrun. Physical vehicles therefore also keep *gates*.
 
 Gates and the commit rule: exclusive occupancy whatever the lag
 ---------------------------------------------------------------
-For every row (``a`` first, ``b`` second) of the active plan's zone sequencing, ``b``'s *gate*
-is the point :data:`~traffic_opt.tms.GATE_MARGIN_M` (1 mm) before its entry ``s0_b +
-s_b(E_b)``. It is *closed* while ``a``'s plan clock has not passed ``X_a`` and opens for good
-when it has (clocks never go back; ``a``, on its curve, is then at or past its exit). Each
-step every physical vehicle gets its closed gates
+For every row (``a`` first, ``b`` second: consecutive in a zone's sequence) of the active
+plan's zone sequencing, ``b``'s *gate* is the point :data:`~traffic_opt.tms.GATE_MARGIN_M`
+(1 mm) before its entry ``s0_b + s_b(E_b)``. It is *closed* while ``a``'s plan clock has not
+passed ``X_a`` and opens for good when it has (clocks never go back; ``a``, on its curve, is
+then at or past its exit). Each step every physical vehicle gets its closed gates
 (:meth:`~traffic_opt.sim.vehicle.PhysicalVehicle.set_gates`), waits without an end of their
 own in its safe set: it keeps a jerk-limited stop at the gate braking ``a_g``
 (:attr:`SimConfig.gate_brake_mps2`, default ``a_max``) that ends before every closed gate
 ahead. At a tick the TMS's *commit rule* (:class:`~traffic_opt.tms.horizon.HorizonBuilder`)
 makes a vehicle that cannot stop before a zone's gate (the same
 :func:`~traffic_opt.kinematics.stopping_distance`, at the TMS's ``brake_mps2``, default
-``a_max``, from the physical ``v``, ``a``) count as inside: it goes first.
+``a_max``, from the physical ``v``, ``a``) count as inside: it heads the zone's sequence.
 
 *Invariant.* While a plan is active, for every row (``a``, ``b``) whose gate is closed, ``b``
 can stop before its gate: ``s_b + d(v_b, a_b; a_g, j_max) ≤ gate_b``. Then ``b`` is before
 its zone until ``a`` has left, and ``a``, first, is past the zone before ``b`` enters: the two
-are never in the zone together, whatever either lags. Outside zones paths keep the clearance
-(zones are conservative), so no collision is possible.
+are never in the zone together, whatever either lags; along a sequence this chains (the
+third's gate opens once the second, which entered after the first had left, has left).
+Outside zones paths keep the clearance (zones are conservative), so no collision is possible.
 
-*Base (a tick that installs a plan).* A row with ``b`` second has ``b`` neither inside nor
-committed (else the rule had made it first), so ``d(v_b, a_b; brake) ≤ gate_b − s_b`` (the
-TMS tests with 1e-9 m to spare, the vehicle allows 1e-9 m) and ``d`` at ``a_g ≥ brake`` is no
-longer: ``b`` is gate-safe. The exception is a pair that is *both* inside or committed,
-ordered by the previous plan (else the one closer to leaving). For a zone the previous plan
-already had, that pair cannot arise from a state where the invariant held: its second was
-gate-safe (not committed), and once its first had left the zone is dropped. It can arise for
-a zone new to this plan between two moving vehicles (a vehicle that gets a new itinerary
-while moving, e.g. a returning one given a task), and then the second may be unable to keep
-its gate: it brakes as hard as it may, and only the monitor tells. Vehicles join a plan at
-rest at a home (stopping distance 0).
+*Base (a tick that installs a plan).* A row with ``b`` second (not the head of its zone's
+sequence) has ``b`` neither inside nor committed (else the rule had made it first), so
+``d(v_b, a_b; brake) ≤ gate_b − s_b`` (the TMS tests with 1e-9 m to spare, the vehicle allows
+1e-9 m) and ``d`` at ``a_g ≥ brake`` is no longer: ``b`` is gate-safe. The exception is two or
+more vehicles of one zone inside or committed, ordered by the previous plan's sequence (else
+the one closer to leaving goes first). For a zone the previous plan already had, that cannot
+arise from a state where the invariant held: all but its head were gate-safe (not
+committed), and an occupancy that has been left is dropped. It can arise for a zone new to
+this plan between moving vehicles (one that gets a new itinerary while moving, e.g. a
+returning one given a task), and then the second may be unable to keep its gate: it brakes
+as hard as it may, and only the monitor tells. Vehicles join a plan at rest (stop 0).
 
 *Between ticks (a step).* Closed gates only open during a plan, and opening one removes a
 constraint. A gate-safe vehicle stays gate-safe over a step: it drives the plan itself only
@@ -87,24 +90,22 @@ same point or earlier (the step's final snap moves a vehicle at rest at most ont
 
 *Disturbances.* They lower a vehicle's target clock and allow braking at ``a_brake ≥ a_g``;
 neither loosens a gate, and a disturbed first vehicle only keeps its gates closed longer.
-
 *A failed tick* keeps the previous plan with its clocks, vehicles and gates: the step
 argument goes on unchanged (the new assignments of that tick are undone).
 
 *Assumptions.* The vehicles' ``a_max``/``j_max`` are the TMS's (:attr:`SimConfig.vehicle`
-defaults to them) or better, and ``a_g ≥`` the TMS's ``brake_mps2``. A vehicle whose limits are
-worse than the TMS assumes may be judged able to stop when it is not: it then brakes as hard
-as it may and can overrun its gate (the monitor reports any collision). The guarantee is at
-the simulation's steps (``dt``) and the stop's samples, within the tolerances above.
+defaults to them) or better, and ``a_g ≥`` the TMS's ``brake_mps2``. A vehicle whose limits
+are worse than the TMS assumes may be judged able to stop when it is not: it then brakes as
+hard as it may and can overrun its gate (the monitor reports any collision). The guarantee
+is at the simulation's steps (``dt``) and the stop's samples, within the tolerances above.
 
 The gate braking: ``a_max`` (the default) against ``a_brake`` = 2.5 m/s²: with ``j_max`` = 2
 m/s³ the jerk limit caps a stop from 1.5 m/s at 1.73 m/s² anyway, 1.30 m instead of 1.50 m,
 so ``a_brake`` buys about 0.13 s per approach at the price of emergency stops in ordinary
 traffic (``benchmarks/README.md`` has the mission times of both). The holds above stay: they
 make ``b`` slow down smoothly, in time, when they can; the gates are what safety rests on.
-
-The safety monitor (:mod:`~traffic_opt.sim.monitor`) checks all of this independently, from the
-vehicles' positions alone.
+The safety monitor (:mod:`~traffic_opt.sim.monitor`) checks all of this independently, from
+the vehicles' positions alone.
 """
 
 from __future__ import annotations
@@ -128,7 +129,6 @@ from .vehicle import PhysicalVehicle, VehicleLimits
 from .zonelog import tick_zones
 
 __all__ = ["POSITION_COLUMNS", "SimConfig", "SimResult", "Simulation", "TaskRecord"]
-
 
 
 @dataclass(frozen=True)
