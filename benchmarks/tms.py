@@ -20,6 +20,12 @@ tick's median and p90 to the paper pair's (``lp``) in the same run (issue 21's t
 at most 1.25×), in wall-clock time and in the process's CPU time per tick (less sensitive
 to other load on a shared machine).
 
+``--agvs 30,100`` runs the jam at each fleet size in turn (the jam at N AGVs uses N aisles),
+each preceded by its first tick's zone counts: zones per place, their occupancies and the
+pairs they stand for, against the pairwise zone table of the same itineraries (issue 17's
+target: a median tick under 250 ms at 100 AGVs). ``--t-max`` bounds each run's simulated
+time (the 100-AGV jam's physical vehicles take about 1 s of wall-clock per simulated 0.1 s).
+
 ``--disturbances RATE`` adds seeded stops and slow-downs to the jam (``random_disturbances``,
 seed 0). A disturbance is an emergency: the vehicle may brake at up to a_brake = 2.5 m/s²
 (with ``--ideal``, a stop ramps the plan clock from 1 to 0 over 1 s: up to 2.25 m/s² at
@@ -125,9 +131,46 @@ def mission_line(name: str, res) -> str:
             f"{len(res.monitor.collisions):10d}")
 
 
+def zone_counts(n_agvs: int) -> str:
+    """The zones of the jam's first tick (all vehicles at their starts): places, their
+    (vehicle, zone) occupancies and the pairs they stand for, and the pairwise zones."""
+    from traffic_opt.tms import VehicleState, zone_table
+
+    sc = warehouse_jam(n_agvs)
+    its = [Itinerary((p,)) for p in sc.paths]
+    tms = TMS(sc.roadmap)
+    t0 = time.perf_counter()
+    p = tms.horizon(0.0, [VehicleState(v, it, 0.0) for v, it in zip(sc.ids, its)]).problem
+    t_place = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    pairwise = len(zone_table(its, sc.roadmap, tms.proximity, follow_tile_m=tms.follow_tile_m))
+    t_pair = time.perf_counter() - t0
+    return (f"first tick: {p.n_zones} zones per place, {p.n_occupancies} occupancies, "
+            f"{p.n_conflicts} pairs (zones + rebuild {t_place:.2f} s); pairwise zone table: "
+            f"{pairwise} zones ({t_pair:.2f} s)")
+
+
+def _without_agvs(argv) -> list:
+    """The command line without its ``--agvs``."""
+    import sys
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    out, skip = [], False
+    for a in argv:
+        if skip:
+            skip = False
+        elif a == "--agvs":
+            skip = True
+        elif not a.startswith("--agvs="):
+            out.append(a)
+    return out
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--agvs", type=int, default=30)
+    ap.add_argument("--agvs", default="30",
+                    help="fleet size(s) of the jam, comma-separated (e.g. 30,100; the jam at N "
+                         "AGVs uses N aisles); each runs in turn, with its zone counts")
     ap.add_argument("--formulations", default="lp,milp,nlp,qp")
     ap.add_argument("--smoother", default="paper")
     ap.add_argument("--t-max", type=float, default=None,
@@ -151,9 +194,16 @@ def main(argv=None) -> None:
     if args.mission is not None:
         mission(args.mission, ideal=args.ideal, gate_brake_mps2=args.gate_brake)
         return
+    sizes = [int(x) for x in str(args.agvs).split(",") if x.strip()]
+    if args.mission is None and len(sizes) > 1:
+        for n in sizes:
+            main([*_without_agvs(argv), "--agvs", str(n)])
+        return
+    args.agvs = sizes[0]
     print(f"closed loop on warehouse_jam({args.agvs}), smoother {args.smoother!r}, period 1 s, "
           f"disturbances {args.disturbances:g} per vehicle and minute, "
           f"{'ideal execution' if args.ideal else 'physical vehicles'}")
+    print(zone_counts(args.agvs))
     print(f"{'formulation':17} {'ticks':>5} {'first ms':>9} {'median ms':>9} {'p90 ms':>8} "
           f"{'max ms':>8} {'zones':>6} {'build':>6} {'solve+v':>7} {'smooth':>6} {'failed':>6} "
           f"{'mission s':>9} {'collisions':>10} {'optimal':>7} {'lag mean':>8} {'lag max':>7} "
@@ -200,7 +250,8 @@ def main(argv=None) -> None:
           "distance check left out (zone checks kept)")
     print("'lp drivable': kinematic rows + spline + TMS(continuation=True); 'optimal': ticks "
           "whose plan is within a_max and j_max")
-    print("target: lp + paper median tick < 20 ms at 30 AGVs (issue 7; the paper: ~100 ms)")
+    print("target: lp + paper median tick < 20 ms at 30 AGVs (issue 7; the paper: ~100 ms); "
+          "< 250 ms at 100 AGVs (issue 17)")
 
 
 if __name__ == "__main__":
