@@ -8,8 +8,8 @@ enters the block twice (its route leaves it and comes back) has two occupancies;
 touch (consecutive lanes of the block) are one.
 
 :func:`~traffic_opt.geometry.find_conflicts` writes these zones for ``follow_zones="place"``
-(the scenarios' default); the receding-horizon TMS asks for pairwise zones and keeps the
-block's lane pairs as proximity boxes (:attr:`LaneProximity.box_block
+(the scenarios' and the receding-horizon TMS's); with ``"pair"`` the block's lane pairs
+stay proximity boxes (:attr:`LaneProximity.box_block
 <traffic_opt.geometry.conflicts.LaneProximity.box_block>`).
 """
 

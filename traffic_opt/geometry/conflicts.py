@@ -18,9 +18,9 @@ up to about ``2 h`` farther apart than the clearance (``h = resolution_m``, 0.1 
 
 Blocks. Two lanes of one roadmap block (openTCS's "one vehicle at a time" sets) get a box
 covering both lanes whole, however far apart they are (flagged in ``box_block``). With
-``follow_zones="pair"`` (the TMS) the segments of two vehicles on them form a zone like any
-other; with ``"place"`` (the scenarios) those boxes are left out and every block is one zone
-of all the vehicles that use it (:mod:`.blocks`).
+``follow_zones="pair"`` the segments of two vehicles on them form a zone like any
+other; with ``"place"`` (the scenarios, the TMS) those boxes are left out and every block is
+one zone of all the vehicles that use it (:mod:`.blocks`).
 
 Endpoints. A vehicle whose start lies on another's path is already in their zone: the zone
 starts at its segment 0 and it goes first. If both vehicles of a zone start in it, or a

@@ -16,18 +16,24 @@ dwelling in another's way simply occupies that conflict zone.
 
 The tick (:meth:`TMS.tick`)
 ---------------------------
-1. Conflict zones between the itineraries are computed once per set of itineraries (by
-   :func:`~traffic_opt.geometry.find_conflicts` on every leg, mapped onto the itineraries'
-   global segment numbering; a zone touching a leg end is extended over the dwell there) and
-   cached, so that zones do not shift from tick to tick (:func:`zone_table`).
+1. Conflict zones between the itineraries are computed once per set of itineraries and
+   cached, so that zones do not shift from tick to tick: zones per *place*, each with k
+   occupancies (:func:`~traffic_opt.tms.zones.place_table`:
+   :func:`~traffic_opt.geometry.find_conflicts` with ``follow_zones="place"`` on every leg,
+   mapped onto the itineraries' global segment numbering; an occupancy touching a leg end is
+   extended over the dwell there). Its size grows with the (vehicle, zone) occupancies, not with pairs of vehicles
+   (the pairwise rows of :func:`zone_table` remain for the VDA 5050 master's locks).
 2. The problem is rebuilt from the vehicles' current arc positions
-   (:class:`~traffic_opt.tms.horizon.HorizonBuilder`): the current segment becomes
-   a partial first segment, zones a vehicle has passed are dropped, and a vehicle inside a zone
-   gets the zone range ``[0, last]``: the Problem semantics make it go first. (If two vehicles
-   are both inside one zone, which only a brand-new itinerary can cause, the one that went
-   first in the previous plan, else the one closer to leaving, keeps precedence and the other's
-   range starts at its next segment; a zone that is only the other's current segment is
-   dropped.)
+   (:class:`~traffic_opt.tms.horizon.HorizonBuilder`), vectorised over the occupancies: the
+   current segment becomes a partial first segment, occupancies a vehicle has passed are
+   dropped (and zones left with one vehicle), and a vehicle inside a zone (or committed to
+   it) gets the range ``[0, last]``: the Problem semantics make it go first. (If two are
+   inside or committed, which only a brand-new itinerary can cause, the one first in the
+   previous plan's sequence of the zone, else the one closer to leaving, keeps precedence
+   and the others' ranges start at their next segment; an occupancy that is only the
+   vehicle's current segment is dropped.) A crossing order is a sequence per zone
+   (:attr:`ActivePlan.order`), and the plan's sequencing rows, which the vehicles' gates
+   keep, are its consecutive occupancies only.
 3. Speed bounds get acceleration caps (``a_plan_mps2``,
    :func:`~traffic_opt.kinematics.mean_reachable_speed`): from the current speed at the start,
    to rest before every dwell and at the end, from rest after every dwell, so that Step 1 does

@@ -20,9 +20,9 @@ from ..geometry.conflicts import LaneProximity, find_conflicts
 from ..geometry.roadmap import Roadmap
 from .itinerary import Itinerary, readonly
 
-__all__ = ["PlaceTable", "Sequences", "ZoneKeys", "crossing_sequences", "occupancy_ids", "place_key",
-           "place_table",
-           "sequence_ranks", "table_of_rows", "zone_key", "zone_table"]
+__all__ = ["PlaceTable", "Sequences", "ZoneKeys", "crossing_sequences", "occupancy_ids",
+           "place_key", "place_table", "sequence_ranks", "table_of_rows", "zone_key",
+           "zone_table"]
 
 
 def zone_key(vehicle_a: str, vehicle_b: str, itinerary_a: Itinerary, itinerary_b: Itinerary,
