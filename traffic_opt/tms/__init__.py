@@ -21,8 +21,9 @@ The tick (:meth:`TMS.tick`)
    occupancies (:func:`~traffic_opt.tms.zones.place_table`:
    :func:`~traffic_opt.geometry.find_conflicts` with ``follow_zones="place"`` on every leg,
    mapped onto the itineraries' global segment numbering; an occupancy touching a leg end is
-   extended over the dwell there). Its size grows with the (vehicle, zone) occupancies, not with pairs of vehicles
-   (the pairwise rows of :func:`zone_table` remain for the VDA 5050 master's locks).
+   extended over the dwell there). Its size grows with the (vehicle, zone) occupancies, not
+   with pairs of vehicles (the pairwise rows of :func:`zone_table` remain for the VDA 5050
+   master's locks).
 2. The problem is rebuilt from the vehicles' current arc positions
    (:class:`~traffic_opt.tms.horizon.HorizonBuilder`), vectorised over the occupancies: the
    current segment becomes a partial first segment, occupancies a vehicle has passed are

@@ -10,7 +10,7 @@ occupancies, not with pairs of vehicles; :func:`zone_table` holds the pairwise z
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -173,34 +173,80 @@ class ZoneKeys(tuple):
     name a crossing order across ticks: ``{zone key: occupancy identities in crossing
     order}`` (:attr:`ActivePlan.order <traffic_opt.tms.ActivePlan.order>`).
 
-    ``table`` and ``table_index`` (optional): the :class:`PlaceTable` the zones come from and
-    every occupancy's index in it, so that a crossing order of the same table is read back
-    by array indexing (:func:`sequence_ranks`) instead of one lookup per occupancy."""
+    With ``table`` and ``table_index`` (the :class:`PlaceTable` the zones come from and every
+    occupancy's index in it) the identities are the table's, read on demand, and a crossing
+    order of the same table is read back by array indexing (:func:`sequence_ranks`) instead
+    of one lookup per occupancy."""
 
-    occupancies: tuple = ()
     table: PlaceTable | None = None
     table_index: np.ndarray | None = None
 
     def __new__(cls, keys=(), occupancies=(), table=None, table_index=None):
         out = super().__new__(cls, keys)
-        out.occupancies = tuple(occupancies)
+        out._occupancies = tuple(occupancies) if table is None else None
         out.table, out.table_index = table, table_index
         return out
 
+    @property
+    def occupancies(self) -> tuple:
+        if self._occupancies is None:
+            ids = self.table.occupancy_ids
+            self._occupancies = tuple(ids[i] for i in self.table_index.tolist())
+        return self._occupancies
+
     def __getnewargs__(self):
-        return (tuple(self), self.occupancies, self.table, self.table_index)
+        occ = self.occupancies if self.table is None else ()
+        return (tuple(self), occ, self.table, self.table_index)
 
 
-class Sequences(dict):
-    """A crossing order, ``{zone key: occupancy identities in crossing order}``, with the
-    same order as ranks over a :class:`PlaceTable`'s occupancies (``table_rank``, −1 where
-    the order has none) when its zones came from ``table``."""
+class Sequences(Mapping):
+    """A crossing order, ``{zone key: occupancy identities in crossing order}`` (a read-only
+    mapping whose values are built on demand), and the same order as ranks over a
+    :class:`PlaceTable`'s occupancies (``table_rank``, −1 where the order has none) when its
+    zones came from ``table``.
 
-    table: PlaceTable | None = None
-    table_rank: np.ndarray | None = None
+    Parameters
+    ----------
+    keys
+        The zones' keys.
+    names
+        ``names(indices)``: the identities of the problem's occupancies ``indices``.
+    seq, offsets
+        The problem's occupancy indices zone by zone in crossing order, and every zone's
+        start in them (``Problem.zone_offsets``).
+    """
 
-    def __reduce__(self):
-        return (Sequences, (dict(self),), {"table": self.table, "table_rank": self.table_rank})
+    def __init__(self, keys, names, seq, offsets, table=None, table_rank=None):
+        self._keys, self._names = tuple(keys), names
+        self._seq, self._off = np.asarray(seq), np.asarray(offsets)
+        self.table, self.table_rank = table, table_rank
+        self._where: dict | None = None
+
+    def __getitem__(self, key):
+        if self._where is None:
+            self._where = {k: z for z, k in enumerate(self._keys)}
+        z = self._where[key]
+        return tuple(self._names(self._seq[self._off[z]:self._off[z + 1]]))
+
+    def __iter__(self):
+        return iter(dict.fromkeys(self._keys))
+
+    def __len__(self):
+        return len(dict.fromkeys(self._keys))
+
+    def __repr__(self) -> str:
+        return f"Sequences({len(self)} zones)"
+
+    def __reduce__(self):  # a plain mapping's worth: the names need not pickle
+        return (_sequences_of, (dict(self.items()), self.table, self.table_rank))
+
+
+def _sequences_of(order: dict, table, table_rank) -> Sequences:
+    keys = list(order)
+    flat = [o for k in keys for o in order[k]]
+    off = np.cumsum([0] + [len(order[k]) for k in keys])
+    return Sequences(keys, lambda idx: [flat[i] for i in np.asarray(idx).tolist()],
+                     np.arange(len(flat)), off, table, table_rank)
 
 
 def place_key(ids: Sequence[str], itineraries: Sequence[Itinerary], vehicle, first) -> tuple:
@@ -316,20 +362,27 @@ def crossing_sequences(problem, times_s: np.ndarray, keys) -> tuple[dict, np.nda
     """
     if problem.n_zones == 0:
         return {}, np.zeros((0, 2), dtype=int)
-    occ = occupancy_ids(problem, keys)
     veh, zone = problem.occupancy_vehicle, problem.occupancy_zone
     t = np.asarray(times_s)[problem.occupancy_time_indices()]
     seq = np.lexsort((t[:, 1], t[:, 0], zone))
     a, b = seq[:-1], seq[1:]
     link = (zone[a] == zone[b]) & (veh[a] != veh[b])
-    off = problem.zone_offsets.tolist()
-    named = [occ[o] for o in seq.tolist()]
-    order = Sequences((k, tuple(named[i:j])) for k, i, j in zip(keys, off[:-1], off[1:]))
     table, index = getattr(keys, "table", None), getattr(keys, "table_index", None)
+    rank = None
     if table is not None and index is not None and len(index) == veh.size:
         rank = np.full(table.n_occupancies, -1, dtype=int)
         rank[np.asarray(index)[seq]] = np.arange(veh.size) - problem.zone_offsets[zone[seq]]
-        order.table, order.table_rank = table, readonly(rank)
+        ids, index = table.occupancy_ids, np.asarray(index)
+
+        def names(idx):
+            return [ids[i] for i in index[idx].tolist()]
+    else:
+        table, occ = None, occupancy_ids(problem, keys)
+
+        def names(idx):
+            return [occ[i] for i in np.asarray(idx).tolist()]
+    order = Sequences(keys, names, readonly(seq), problem.zone_offsets, table,
+                      None if rank is None else readonly(rank))
     return order, np.stack([a[link], b[link]], axis=1)
 
 
