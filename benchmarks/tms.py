@@ -238,6 +238,9 @@ def main(argv=None) -> None:
               f"{sum(r.status == 'optimal' for r in ticks):7d} {res.mean_lag_s:8.3f} "
               f"{res.max_lag_s:7.2f} {res.driven_peak_a_mps2:8.2f} "
               f"{100 * res.a_over_share:6.1f}%")
+        if f == "lp" and plane:  # less sensitive to other load on a shared machine
+            print(f"{'':17} CPU time per tick: median {np.median(cpu):.1f} ms, p90 "
+                  f"{np.percentile(cpu, 90):.1f} ms")
     if len(ratio) == 2:
         (m1, p1, c1, q1), (m0, p0, c0, q0) = ratio[True], ratio[False]
         print(f"drivable / paper pair, same run: median {m1 / m0:.2f}x, p90 {p1 / p0:.2f}x "
