@@ -7,7 +7,7 @@ physical or ideal execution (``--execution``), for the hysteresis values ``--hol
 last vehicle's first step at its goal (``last_reached_s``: also when the run ends without a
 mission time), the mean arrival, the tick times, the stops and standing time from the
 simulation's trace, and sums of the per-tick figures: the *order churn* (zones known to the
-previous plan whose first vehicle changed), the flips back to the order of two changes
+previous plan whose crossing sequence changed), the flips back to the order of two changes
 before, flips that make a vehicle yield a zone it can no longer stop before
 (``v² / 2 a_max`` beyond its entry), what the order search returned and the travel time it
 claimed to gain against the carried-over order, the vehicles' lag behind the previous plan
@@ -36,7 +36,7 @@ class RecordingTMS(TMS):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self.rows: list[dict] = []
-        self.history: dict = {}  # zone key -> the first vehicles it has had, in turn
+        self.history: dict = {}  # zone key -> the crossing sequences it has had, in turn
 
     def tick(self, t_s, states):
         prev = self.active
@@ -95,22 +95,21 @@ class RecordingTMS(TMS):
 
 
 def _unstoppable(active, flips, a_max: float) -> int:
-    """How many of the flipped zones make a vehicle yield that cannot stop before the
-    zone's entry from its speed at the tick (``v² / 2 a_max`` beyond the distance)."""
+    """How many vehicles of the flipped zones cross after another (all but the first of the
+    zone's sequence) and cannot stop before the zone's entry from their speed at the tick
+    (``v² / 2 a_max`` beyond the distance)."""
     p = active.plan.schedule.problem
     if not flips:
         return 0
-    where = {k: c for c, k in enumerate(active.order)}  # the keys, in conflict order
-    seg = p.conflict_segments
-    veh = p.conflict_vehicles
+    entry = active.plan.schedule.times_s[p.occupancy_time_indices()[:, 0]]
     out = 0
     for k in flips:
-        c = where[k]
-        second = 1 - (0 if p.vehicle_ids[veh[c, 0]] == active.order[k] else 1)
-        i, first_seg = int(veh[c, second]), int(seg[c, second, 0])
-        v = p.vehicles[i]
-        dist = float(np.sum(v.length_m[:first_seg]))
-        out += v.v0_mps**2 / (2 * a_max) > dist
+        z = active.order.zone(k)
+        o = np.arange(p.zone_offsets[z], p.zone_offsets[z + 1])
+        for j in o[np.argsort(entry[o], kind="stable")][1:].tolist():
+            v = p.vehicles[int(p.occupancy_vehicle[j])]
+            dist = float(np.sum(v.length_m[: int(p.occupancy_segments[j, 0])]))
+            out += v.v0_mps**2 / (2 * a_max) > dist
     return out
 
 

@@ -222,10 +222,14 @@ class Sequences(Mapping):
         self.table, self.table_rank = table, table_rank
         self._where: dict | None = None
 
-    def __getitem__(self, key):
+    def zone(self, key) -> int:
+        """The index of the zone named ``key`` in the problem (``KeyError`` if none)."""
         if self._where is None:
             self._where = {k: z for z, k in enumerate(self._keys)}
-        z = self._where[key]
+        return self._where[key]
+
+    def __getitem__(self, key):
+        z = self.zone(key)
         return tuple(self._names(self._seq[self._off[z]:self._off[z + 1]]))
 
     def __iter__(self):
