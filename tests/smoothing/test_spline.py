@@ -17,7 +17,7 @@ import pytest
 import traffic_opt as to
 from traffic_opt import Problem, Schedule, Vehicle
 from traffic_opt.polynomials import bernstein_matrix, piece_range
-from traffic_opt.smoothing import spline, spline_choice, spline_qp
+from traffic_opt.smoothing import spline, spline_budget, spline_choice, spline_qp
 from traffic_opt.smoothing.paper import PaperSmoother
 from traffic_opt.smoothing.spline import SplineSmoother
 from traffic_opt.smoothing.spline_qp import FleetQP, FleetSolution
@@ -179,7 +179,7 @@ def test_time_limit_stops_the_rounds_and_the_plan_stays_safe(monkeypatch):
 
     fake = types.SimpleNamespace(perf_counter=lambda: clock[0])
     monkeypatch.setattr(spline_qp, "solve_qp", slow)
-    for module in (spline, spline_qp):
+    for module in (spline, spline_budget):
         monkeypatch.setattr(module, "time", fake)
     free = SplineSmoother().smooth(sched)
     rounds = {i.rounds for i in free.info}  # one fleet QP served every vehicle

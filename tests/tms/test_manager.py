@@ -208,12 +208,16 @@ def test_lp_runs_without_its_kinematic_rows_unless_asked(wh):
     assert sizes[0] == 0 and sizes[1] > 0 and sizes[2] > 0
 
 
-def test_drivable_tms_gives_the_spline_a_quarter_period_budget(wh):
+def test_drivable_tms_gives_the_spline_a_work_limit_per_period(wh):
+    """4e6 work units per second of the period (deterministic), no wall-clock budget; a
+    budget the caller sets (either kind) replaces it."""
     rm, _ = wh
-    assert TMS.drivable(rm).smoother_options == {"time_limit_s": 0.25}
-    assert TMS.drivable(rm, period_s=2.0).smoother_options == {"time_limit_s": 0.5}
+    assert TMS.drivable(rm).smoother_options == {"work_limit": 4e6}
+    assert TMS.drivable(rm, period_s=2.0).smoother_options == {"work_limit": 8e6}
     own = TMS.drivable(rm, smoother_options={"time_limit_s": None, "limit_subdivisions": 16})
     assert own.smoother_options == {"time_limit_s": None, "limit_subdivisions": 16}
+    own = TMS.drivable(rm, smoother_options={"work_limit": None})
+    assert own.smoother_options == {"work_limit": None}
 
 
 def test_an_lp_instance_takes_the_same_path_as_the_name(wh):

@@ -38,7 +38,7 @@ def test_each_pipeline_sets_its_pair(wh):
         True,
     )
     assert drivable.order_budget_s == 0
-    assert drivable.smoother_options == {"time_limit_s": 0.25}
+    assert drivable.smoother_options == {"work_limit": 4e6}  # deterministic, see manager
     assert _kinematic_rows(paper, _states(seg)) == 0
     assert _kinematic_rows(drivable, _states(seg)) > 0
 

@@ -19,6 +19,7 @@ The formulation, the performance work and the argument why it never does worse t
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -26,6 +27,7 @@ import numpy as np
 from ..polynomials import piece_jerk_cost
 from .base import Smoother, SmootherResult
 from .paper import paper_pieces
+from .spline_budget import QPBudget
 from .spline_choice import SplineInfo, choose
 from .spline_qp import optimise
 
@@ -57,16 +59,26 @@ class SplineSmoother(Smoother):
         :func:`traffic_opt.smooth` raises ``SolverError`` as it does for any unsafe plan. The
         budget is checked between rounds and handed to the solver, which checks it only
         after its first factorisation: a call can overrun it by about one factorisation and
-        one iteration. Meant for the receding-horizon loop, where a schedule whose limits
-        cannot be met can otherwise keep the QP busy for seconds (measured: 14 s in one tick
-        of the disturbed 30-AGV jam).
+        one iteration. A schedule whose limits cannot be met can otherwise keep the QP busy
+        for seconds (measured: 14 s in one tick of the disturbed 30-AGV jam), but the result
+        then depends on the machine's speed: prefer ``work_limit`` in a loop.
+    work_limit
+        Deterministic budget of the QP rounds (``None``: none), in work units: every solve
+        is charged its solver iterations times the QP's size (nonzeros of ``P`` and ``A``
+        plus unknowns and rows, :mod:`~traffic_opt.smoothing.spline_budget`), and gets only
+        the iterations that are left. When it is spent the rounds stop as at
+        ``time_limit_s`` (status ``"work_limit"``, ``timed_out`` true, the same safe
+        choice per vehicle). The same schedule gives the same trajectories on any machine,
+        however loaded. Measured on a 2-core AMD EPYC: about 70 ns of CPU time per unit on
+        large QPs, so 4e6 units are about 0.28 s (the drivable TMS's budget,
+        :data:`~traffic_opt.tms.manager.SPLINE_WORK_PER_PERIOD_S`).
 
     Notes
     -----
     :meth:`smooth` returns a :class:`~traffic_opt.smoothing.SmootherResult` whose ``info``
     is a ``tuple[SplineInfo, ...]``, one per vehicle (with the number of QP solves that
     served it), and whose ``timed_out`` says whether the rounds stopped at
-    ``time_limit_s``. The instance keeps no state between calls.
+    ``time_limit_s`` or ``work_limit``. The instance keeps no state between calls.
     """
 
     name = "spline"
@@ -80,12 +92,14 @@ class SplineSmoother(Smoother):
         limit_subdivisions: int = 8,
         solver: str = "clarabel",
         time_limit_s: float | None = None,
+        work_limit: float | None = None,
     ):
         self.subdivisions = subdivisions
         self.limits = limits
         self.limit_subdivisions = limit_subdivisions
         self.solver = solver
         self.time_limit_s = time_limit_s
+        self.work_limit = work_limit
 
     # ---- public ----------------------------------------------------------------------------
 
@@ -96,6 +110,10 @@ class SplineSmoother(Smoother):
         if self.time_limit_s is not None and not (
                 isinstance(self.time_limit_s, (int, float)) and self.time_limit_s > 0):
             raise ValueError(f"time_limit_s must be None or > 0, got {self.time_limit_s!r}")
+        w = self.work_limit
+        if w is not None and not (isinstance(w, (int, float)) and not isinstance(w, bool)
+                                  and math.isfinite(w) and w > 0):
+            raise ValueError(f"work_limit must be None or finite and > 0, got {w!r}")
         pieces, _ = paper_pieces(schedule)
         p = schedule.problem
         vehicles = p.vehicles
@@ -117,8 +135,9 @@ class SplineSmoother(Smoother):
                    "limit_subdivisions": self.limit_subdivisions, "solver": self.solver}
         t_start = time.perf_counter()
         deadline = None if self.time_limit_s is None else t_start + float(self.time_limit_s)
+        budget = QPBudget(deadline, self.work_limit)
         vidx = np.arange(V)
-        res = optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, deadline=deadline,
+        res = optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, budget=budget,
                        **options)
         timed_out = res.timed_out
         elapsed = np.full(V, time.perf_counter() - t_start)
@@ -129,12 +148,12 @@ class SplineSmoother(Smoother):
             relaxed = np.zeros(V, dtype=bool)
             for i in range(V):
                 t_i = time.perf_counter()
-                if deadline is not None and t_i >= deadline:
+                if budget.exhausted:
                     timed_out = True
                     break  # the others keep the paper's trajectory
                 r1 = optimise(
                     pieces, np.array([i]), vehicles, paper_cost[[i]], a_max[[i]], j_max[[i]],
-                    deadline=deadline, **options,
+                    budget=budget, **options,
                 )
                 elapsed[i] += time.perf_counter() - t_i
                 rounds[i] += r1.rounds
@@ -150,8 +169,11 @@ class SplineSmoother(Smoother):
             rounds,
         )
         if timed_out:  # the excess flags of cut rounds are not final
+            # the work limit is what stopped them if it is spent (it is checked first)
+            cut = "work_limit" if budget.left is not None and budget.left <= 0 else \
+                "time_limit"
             info = tuple(
-                dataclasses.replace(x, status="time_limit")
+                dataclasses.replace(x, status=cut)
                 if x.status in ("optimal", "limits_relaxed", "qp_failed") else x
                 for x in info)
         return SmootherResult(out, info, timed_out, self.continuous)

@@ -3,13 +3,13 @@
 The QP of several vehicles is block diagonal (they share no unknowns), built and solved on
 the flat piece arrays of :class:`~traffic_opt.smoothing.paper.Pieces`. :func:`optimise` runs
 the constraint generation (rows added where the last solution violates them), :class:`FleetQP`
-holds the cost and assembles the rows, :func:`solve_qp` calls Clarabel (or OSQP). The
-design and the measurements behind it are in ``docs/spline.md``.
+holds the cost and assembles the rows, :func:`~.spline_budget.solve_qp` calls Clarabel (or
+OSQP) within the call's budget. The design and the measurements behind it are in
+``docs/spline.md``.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +20,7 @@ import scipy.sparse.linalg as spla
 from ..polynomials import bernstein_matrix, bernstein_values, power_scale
 from . import fixfix
 from .paper import Pieces
+from .spline_budget import QPBudget, solve_qp
 
 __all__ = ["FleetQP", "FleetSolution", "RowGroup", "optimise", "solve_qp"]
 
@@ -241,11 +242,11 @@ class FleetQP:
         return sps.csc_matrix((v, (r, c)), shape=(size, size))
 
     def solve(self, groups: list[RowGroup], solver: str,
-              deadline: float | None = None) -> np.ndarray | None:
+              budget: QPBudget | None = None) -> np.ndarray | None:
         """The QP with the active rows of ``groups``; x with the excess columns, or None.
 
         Solved on the reduced unknowns (:meth:`reduce`) when possible, else (or when that
-        solve fails) on all of them, by ``deadline`` (``time.perf_counter()`` seconds).
+        solve fails) on all of them, within ``budget``.
         """
         (rr, cc, vv), b, pieces = self._rows(groups)
         m = b.size
@@ -262,11 +263,11 @@ class FleetQP:
             col[S] = np.arange(ns)
             col[self.n :] = ns + np.arange(ne)
             A = sps.csc_matrix((vv, (rr, col[cc])), shape=(m, ns + ne))
-            z = solve_qp(Pt, np.concatenate((qt, q[self.n :])), A, b, solver, deadline)
+            z = solve_qp(Pt, np.concatenate((qt, q[self.n :])), A, b, solver, budget)
             if z is not None:
                 return back(z[:ns], z[ns:])
         A = sps.csc_matrix((vv, (rr, cc)), shape=(m, self.ncol))
-        return solve_qp(self._p_matrix(full=False), q, A, b, solver, deadline)
+        return solve_qp(self._p_matrix(full=False), q, A, b, solver, budget)
 
     def _rows(self, groups: list[RowGroup]):
         """``A x ≤ b`` of the active rows (and ``e ≥ 0``) as ``((rows, cols, values), b)``,
@@ -419,7 +420,7 @@ class FleetSolution:
     rounds
         Number of solves (the first, unconstrained one included).
     timed_out
-        Whether the rounds stopped at the deadline.
+        Whether the rounds stopped at the budget (deadline or work limit).
     """
 
     coeffs: np.ndarray | None
@@ -429,7 +430,7 @@ class FleetSolution:
 
 
 def optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, *, subdivisions,
-             limit_subdivisions, solver, deadline=None) -> FleetSolution:
+             limit_subdivisions, solver, budget=None) -> FleetSolution:
     """Constraint generation on the fleet QP of the vehicles ``vidx``.
 
     Parameters
@@ -443,9 +444,10 @@ def optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, *, subdivisions,
         (``nan`` where none).
     subdivisions, limit_subdivisions, solver
         As in :class:`~traffic_opt.smoothing.spline.SplineSmoother`.
-    deadline
-        ``time.perf_counter()`` seconds: the rounds stop there with the last round's
-        solution (a relaxation: :func:`.spline_choice.choose` checks it exactly).
+    budget
+        A :class:`~.spline_budget.QPBudget` (or ``None``): once it is spent the rounds stop
+        with the last round's solution (a relaxation: :func:`.spline_choice.choose` checks
+        it exactly).
 
     Returns
     -------
@@ -522,13 +524,13 @@ def optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, *, subdivisions,
                 g.act[grown] = True
         if not grew:
             break
-        if deadline is not None and time.perf_counter() >= deadline:
+        if budget is not None and budget.exhausted:
             timed_out = True
             break
-        x_new = qp.solve(groups, solver, deadline)
+        x_new = qp.solve(groups, solver, budget)
         rounds += 1
         if x_new is None:
-            if deadline is not None and time.perf_counter() >= deadline:
+            if budget is not None and budget.exhausted:
                 timed_out = True
                 break
             return FleetSolution(None, None, rounds, timed_out)
@@ -538,62 +540,3 @@ def optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, *, subdivisions,
         with np.errstate(invalid="ignore"):
             relaxed |= qp.excess(x, key) > _RELAXED_RTOL * np.nan_to_num(lim, nan=np.inf)
     return FleetSolution(qp.coefficients(x), relaxed, rounds, timed_out)
-
-
-
-def solve_qp(P, q, A, b, solver: str, deadline: float | None = None):
-    """min ½xᵀPx + qᵀx s.t. Ax ≤ b (``P`` upper triangle); the solution or None (also when
-    the ``deadline``, in ``time.perf_counter()`` seconds, has passed)."""
-    if solver == "clarabel":
-        import clarabel
-
-        cones = [clarabel.NonnegativeConeT(A.shape[0])]
-        # First without iterative refinement of the KKT solves, which takes about half the
-        # time; the result is held to the same tolerances (Clarabel's termination test uses
-        # residuals computed from the iterates, not from the linear solves). The static
-        # regularisation is then lowered (1e-8 → 1e-10), else the unrefined directions
-        # stall short of 1e-10 on the large relaxed QPs. A solve that does not reach
-        # "Solved" that way is repeated with Clarabel's defaults (refinement on).
-        usable = None  # an "AlmostSolved" fast pass, kept in case the refined one runs out
-        for fast in (True, False):
-            settings = clarabel.DefaultSettings()
-            settings.verbose = False
-            settings.tol_gap_abs = settings.tol_gap_rel = 1e-10
-            settings.tol_feas = 1e-10
-            if fast:
-                settings.iterative_refinement_enable = False
-                settings.static_regularization_constant = 1e-10
-            if deadline is not None:
-                left = deadline - time.perf_counter()
-                if left <= 0:
-                    break
-                settings.time_limit = left
-            sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
-            if sol.status == clarabel.SolverStatus.Solved:
-                return np.array(sol.x)
-            if sol.status == clarabel.SolverStatus.AlmostSolved:
-                usable = np.array(sol.x)
-        return usable
-    import osqp
-
-    left = None if deadline is None else deadline - time.perf_counter()
-    if left is not None and left <= 0:
-        return None
-    m = osqp.OSQP()
-    m.setup(
-        P,
-        q,
-        A,
-        np.full(A.shape[0], -np.inf),
-        b,
-        verbose=False,
-        eps_abs=1e-9,
-        eps_rel=1e-9,
-        max_iter=20000,
-        polishing=True,
-        **({} if left is None else {"time_limit": left}),
-    )
-    r = m.solve(raise_error=False)
-    if r.info.status_val not in (1, 2):
-        return None
-    return np.asarray(r.x)

@@ -29,7 +29,16 @@ from .ordering import ORDER_RULES, BackgroundSearch, OrderCascade, executed_orde
 from .state import ActivePlan, TickRecord, VehicleState
 from .zones import zone_table
 
-__all__ = ["PIPELINES", "TMS"]
+__all__ = ["PIPELINES", "SPLINE_WORK_PER_PERIOD_S", "TMS"]
+
+#: The drivable pipeline's spline budget per second of the period: the ``work_limit``
+#: (:class:`~traffic_opt.smoothing.spline.SplineSmoother`) of one smoothing call is this
+#: times ``period_s``. A work limit, not a wall-clock one, so that the same seed gives the
+#: same mission on a loaded machine (issue 21). Measured on a 2-core AMD EPYC
+#: (2026-12-18, the 3-AGV pallet mission under disturbances): about 70 ns of CPU time per
+#: unit on the largest QPs, so 4e6 units are about 0.28 s; the largest call of that mission
+#: needed 4.9e6 units (99 % of the calls under 2.2e6).
+SPLINE_WORK_PER_PERIOD_S = 4e6
 
 #: The values of ``TMS(pipeline=...)``: what each sets when it is not given explicitly.
 PIPELINES = {
@@ -54,7 +63,9 @@ class TMS:
         ``"paper"`` (default): the paper's pair, ``lp`` without its kinematic rows and the
         ``paper`` smoother, no continuation, the order improvement on (``order_budget_s``
         ``"auto"`` is 15 % of the period). ``"drivable"``: ``lp`` with its kinematic rows,
-        the ``spline`` smoother with a quarter of the period as its ``time_limit_s``,
+        the ``spline`` smoother with a deterministic ``work_limit``
+        (:data:`SPLINE_WORK_PER_PERIOD_S` times the period: no wall-clock budget, so the
+        result does not depend on the machine's speed),
         ``continuation=True`` and the order improvement off (see :meth:`drivable` for what
         was measured); a tick with no drivable crossing order plans without the rows
         (see :meth:`plan`). ``formulation``, ``smoother``, ``formulation_options``,
@@ -192,10 +203,12 @@ class TMS:
         self.formulation_options = dict(formulation_options or {})
         self.smoother_options = dict(smoother_options or {})
         self.period_s = float(period_s)
-        if pipeline == "drivable" and self.smoother == "spline":
+        if pipeline == "drivable" and self.smoother == "spline" \
+                and "time_limit_s" not in self.smoother_options:
             # from a disturbed state whose limits cannot be met the spline's QP otherwise
-            # took up to 14 s in one tick
-            self.smoother_options.setdefault("time_limit_s", 0.25 * self.period_s)
+            # took up to 14 s in one tick; a work limit keeps the loop deterministic
+            self.smoother_options.setdefault("work_limit",
+                                             SPLINE_WORK_PER_PERIOD_S * self.period_s)
         if self.smoother == "paper":
             # the paper's reading stalls a receding horizon before a slow lane followed by a
             # faster one (see PaperSmoother, cap_boundaries)
@@ -263,9 +276,10 @@ class TMS:
 
         The TMS whose plans stay within ``a_max``/``j_max`` tick after tick: ``lp`` with
         the kinematic rows, the ``spline`` smoother and ``continuation=True``. The spline
-        gets a quarter of the period as its budget (``time_limit_s``, unless
-        ``smoother_options`` sets one): from a disturbed state whose limits cannot be met
-        its QP otherwise took up to 14 s in one tick. The budget is per smoothing call; a
+        gets a deterministic budget (``work_limit``, :data:`SPLINE_WORK_PER_PERIOD_S`
+        times the period, unless ``smoother_options`` sets it or a ``time_limit_s``):
+        from a disturbed state whose limits cannot be met its QP otherwise took up to 14 s
+        in one tick. The budget is per smoothing call; a
         tick that tries another crossing order (or the retry from a = 0) smooths again.
         The crossing-order improvement is off here unless ``order_budget_s`` is given: on
         the 30-AGV jam it cut the mission from 100.8 to 99.9 s but left only 94 of 100 ticks
