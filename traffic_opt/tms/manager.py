@@ -44,11 +44,15 @@ SPLINE_WORK_PER_PERIOD_S = 4e6
 PIPELINES = {
     # the paper's pair: lp without kinematic rows, the paper's smoother
     "paper": {"formulation": "lp", "smoother": "paper", "kinematic": False,
-              "continuation": False, "order_budget_share": 0.15, "order_hold_s": 0.0},
+              "continuation": False, "order_budget_share": 0.15, "order_hold_s": 0.0,
+              "deterministic": False},
     # plans within a_max/j_max: lp with kinematic rows, the spline, the continuation, no
-    # order improvement (measured: it costs ticks within the limits, see TMS.drivable)
+    # order improvement (measured: it costs ticks within the limits, see TMS.drivable);
+    # deterministic: no wall-clock budget decides a plan (the spline's is a work limit, the
+    # MILP of last resort is waited for, see TMS.plan)
     "drivable": {"formulation": "lp", "smoother": "spline", "kinematic": True,
-                 "continuation": True, "order_budget_share": 0.0, "order_hold_s": 0.0},
+                 "continuation": True, "order_budget_share": 0.0, "order_hold_s": 0.0,
+                 "deterministic": True},
 }
 
 
@@ -381,7 +385,9 @@ class TMS:
             :attr:`STEP2_RESERVE` of the period is kept for Step 2 and the verifier, and the
             MILP of last resort is waited for until then (it goes on in the background);
             the first feasible candidate order is always solved and smoothed. ``None``: the
-            improvement's own budget, and the MILP in this call.
+            improvement's own budget, and the MILP in this call. The ``"drivable"``
+            pipeline uses no part of it (no improvement, the MILP in this call): its plan
+            does not depend on the machine's speed.
 
         In the ``"drivable"`` pipeline, when no crossing order is feasible with the kinematic
         rows (the MILP of last resort included), the tick plans once more without them: a
@@ -520,11 +526,14 @@ class TMS:
 
     def _exact(self, cascade: OrderCascade, problem: Problem, keys: Sequence,
                kinematic: bool, deadline: float | None):
-        """The MILP of last resort: in this call without a deadline; with one, in the
+        """The MILP of last resort: in this call without a deadline or in a deterministic
+        pipeline (``"drivable"``; within its cap of ten periods); else, in the
         background (:class:`~traffic_opt.tms.ordering.BackgroundSearch`), waited for only
         until the deadline. A search still running from an earlier tick is waited for
         instead of starting another; its order goes to the next tick."""
-        if deadline is None:
+        if deadline is None or PIPELINES[self.pipeline]["deterministic"]:
+            # in this call: whether a background search finishes before the deadline
+            # depends on the machine's speed (measured on pallet missions: 10-45 ms)
             return cascade.exact(problem, kinematic=kinematic)
         if not self._search.pending:
             self._search.start(cascade, problem, keys, kinematic=kinematic)
