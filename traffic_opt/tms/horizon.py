@@ -31,7 +31,7 @@ from .itinerary import Itinerary, readonly
 from .state import ActivePlan, VehicleState
 
 __all__ = ["GATE_MARGIN_M", "MERGE_S", "Horizon", "HorizonBuilder", "carried_stops",
-           "zone_key"]
+           "gate_clearance_s", "zone_key"]
 
 # With ``continuation``: a partial first segment the vehicle leaves within this time (at its
 # current speed) is merged into the next one (see ``HorizonBuilder.build``).
@@ -78,6 +78,18 @@ def carried_stops(itinerary: Itinerary, k0: int, n: int) -> np.ndarray:
     return local[(local >= 1) & (local <= n - 1)]
 
 
+def gate_clearance_s(v_mps: float, brake_mps2: float, j_max_mps3: float | None) -> float:
+    """The least zone clearance a second vehicle at ``v_mps`` (no acceleration) needs to
+    drive its plan through its gate: its jerk-limited stop at ``brake_mps2`` takes it
+    ``d = stopping_distance(v, 0)`` further, so while the first vehicle's plan has not left
+    the zone (the gate is closed) it must be at least ``d`` before the gate, which at ``v``
+    is ``d / v`` seconds before its planned entry. By hand, at 1.5 m/s, 1 m/s² and 2 m/s³:
+    ``d = v²/2A + vA/2j = 1.125 + 0.375 = 1.5 m``, so 1.0 s. 0 for a vehicle at rest."""
+    if v_mps <= 0:
+        return 0.0
+    return float(stopping_distance(v_mps, 0.0, brake_mps2, j_max_mps3)) / v_mps
+
+
 def zone_key(vehicle_a: str, vehicle_b: str, itinerary_a: Itinerary, itinerary_b: Itinerary,
              first_a: int, first_b: int) -> tuple:
     """A zone's identity across ticks (see :attr:`Horizon.keys`): the two vehicles, their
@@ -108,6 +120,12 @@ class HorizonBuilder:
     clearance_time_s
         The problems' ``clearance_time_s``: the least time between one vehicle leaving a
         zone and the next entering it.
+    gate_clearance
+        Raise the problems' clearance to :func:`gate_clearance_s` at the fastest segment
+        speed of the tick's vehicles (and the commit rule's braking): a plan whose second
+        vehicle follows the first into a zone sooner would ask it to pass its closed gate,
+        so a physical vehicle brakes, falls off its plan and is planned afresh, often over
+        its limits (see :class:`~traffic_opt.tms.TMS`, ``clearance_time_s="auto"``).
     brake_mps2
         Deceleration of the commit rule (see the module notes): a vehicle whose jerk-limited
         stop at ``brake_mps2`` (and ``j_max_mps3``) from its state ends beyond the point
@@ -128,6 +146,7 @@ class HorizonBuilder:
     commit_s: float = 0.0
     clearance_time_s: float = 0.0
     brake_mps2: float | None = None
+    gate_clearance: bool = False
 
     def build(self, t_s: float, states: Sequence[VehicleState], zones: np.ndarray,
               active: ActivePlan | None = None) -> Horizon:
@@ -188,10 +207,12 @@ class HorizonBuilder:
         refs = self._continuation(t_s, states, vehicles, np.array(rem), active) \
             if self.continuation else None
         if refs is not None:
+            # fmin/fmax: a segment without a reference (NaN) keeps its bounds
             vehicles = [v if r is None else dataclasses.replace(
-                v, v_min_mps=np.minimum(v.v_min_mps, 1.0 / r[0]),
-                v_max_mps=np.maximum(v.v_max_mps, 1.0 / r[0])) for v, r in zip(vehicles, refs)]
-        problem = Problem(tuple(vehicles), tuple(conflicts), self.clearance_time_s, geometry)
+                v, v_min_mps=np.fmin(v.v_min_mps, 1.0 / r[0]),
+                v_max_mps=np.fmax(v.v_max_mps, 1.0 / r[0])) for v, r in zip(vehicles, refs)]
+        problem = Problem(tuple(vehicles), tuple(conflicts), self._clearance(vehicles),
+                          geometry)
         reference = None
         if refs is not None and any(r is not None for r in refs):
             x_ref = np.concatenate([np.full(v.n_segments, np.nan) if r is None else r[0]
@@ -200,6 +221,16 @@ class HorizonBuilder:
                                     for v, r in zip(vehicles, refs)])
             reference = Reference(x_ref, fixed, self.continuation_weight)
         return Horizon(problem, tuple(key), readonly(np.array(rem)), reference)
+
+    def _clearance(self, vehicles) -> float:
+        """The problem's clearance: ``clearance_time_s``, raised to the gate clearance at
+        the fastest finite segment speed bound with ``gate_clearance``."""
+        brake = self.a_max_mps2 if self.brake_mps2 is None else self.brake_mps2
+        if not self.gate_clearance or brake is None or not vehicles:
+            return self.clearance_time_s
+        top = max(float(np.max(v.v_max_mps, initial=0.0, where=np.isfinite(v.v_max_mps)))
+                  for v in vehicles)
+        return max(self.clearance_time_s, gate_clearance_s(top, brake, self.j_max_mps3))
 
     def _continuation(self, t_s, states, vehicles, s_now, act):
         """Per vehicle, ``(x̂, fixed)`` of the active plan's continuation, or ``None``.

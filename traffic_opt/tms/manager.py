@@ -45,14 +45,14 @@ PIPELINES = {
     # the paper's pair: lp without kinematic rows, the paper's smoother
     "paper": {"formulation": "lp", "smoother": "paper", "kinematic": False,
               "continuation": False, "order_budget_share": 0.15, "order_hold_s": 0.0,
-              "deterministic": False},
+              "deterministic": False, "gate_clearance": False},
     # plans within a_max/j_max: lp with kinematic rows, the spline, the continuation, no
     # order improvement (measured: it costs ticks within the limits, see TMS.drivable);
     # deterministic: no wall-clock budget decides a plan (the spline's is a work limit, the
     # MILP of last resort is waited for, see TMS.plan)
     "drivable": {"formulation": "lp", "smoother": "spline", "kinematic": True,
                  "continuation": True, "order_budget_share": 0.0, "order_hold_s": 0.0,
-                 "deterministic": True},
+                 "deterministic": True, "gate_clearance": True},
 }
 
 
@@ -150,9 +150,17 @@ class TMS:
         without), so it stays off.
     clearance_time_s
         Least time between one vehicle leaving a zone and the next entering it, in every
-        tick's problem (0: the paper's). The VDA 5050 master control plans with 2 s, its
-        allowance for the state and the order update that release the zone (see
-        docs/vda5050.md).
+        tick's problem. ``"auto"`` (default): the pipeline's, 0 in ``"paper"`` (the
+        paper's), and in ``"drivable"`` the *gate clearance*
+        (:func:`~traffic_opt.tms.horizon.gate_clearance_s`, 1.0 s at 1.5 m/s, a_max = 1 m/s²,
+        j_max = 2 m/s³): the time a second vehicle at the tick's fastest segment speed
+        needs to stop at its zone gate, so that its plan never drives into a closed gate
+        (with less, the physical vehicle brakes for the gate, falls off its plan and is
+        planned afresh, often over its limits: on the 3-AGV pallet mission, seed 0, 84.7 %
+        of vehicle-ticks within the limits without it, 92.4 % with 0.5 s, 97.4 % with
+        1.0 s, and the mission 378 → 346 s). A number is used as it is, in either
+        pipeline. The VDA 5050 master control plans with 2 s, its allowance for the state
+        and the order update that release the zone (see docs/vda5050.md).
     brake_mps2
         Deceleration of the *commit rule*: a vehicle whose jerk-limited stop (at this and
         ``j_max_mps3``, from its speed and acceleration) cannot end before a zone's entry
@@ -189,7 +197,7 @@ class TMS:
                  plane_check: bool = True, coordinate: bool = True,
                  continuation: bool | None = None, continuation_weight: float = 1e-3,
                  commit_s: float = 0.0, order_budget_s: float | str | None = "auto",
-                 order_hold_s: float | str = "auto", clearance_time_s: float = 0.0,
+                 order_hold_s: float | str = "auto", clearance_time_s: float | str = "auto",
                  brake_mps2: float | None = None):
         rm = getattr(roadmap, "roadmap", roadmap)
         if not isinstance(rm, Roadmap):
@@ -254,9 +262,12 @@ class TMS:
             raise ProblemError(f"must be 'auto' or finite and >= 0, got {order_hold_s!r}",
                                "order_hold_s")
         self.order_hold_s = float(order_hold_s)
-        if not (isinstance(clearance_time_s, (int, float)) and math.isfinite(clearance_time_s)
-                and clearance_time_s >= 0):
-            raise ProblemError(f"must be finite and >= 0, got {clearance_time_s!r}",
+        self.gate_clearance = clearance_time_s == "auto" and chosen["gate_clearance"]
+        if clearance_time_s == "auto":
+            clearance_time_s = 0.0
+        elif not (isinstance(clearance_time_s, (int, float)) and math.isfinite(clearance_time_s)
+                  and clearance_time_s >= 0):
+            raise ProblemError(f"must be 'auto' or finite and >= 0, got {clearance_time_s!r}",
                                "clearance_time_s")
         self.clearance_time_s = float(clearance_time_s)
         if brake_mps2 is not None and not (
@@ -322,7 +333,8 @@ class TMS:
             footprint_radius_m=self.footprint_radius_m,
             plane_check=self.coordinate and self.plane_check, continuation=self.continuation,
             continuation_weight=self.continuation_weight, commit_s=self.commit_s,
-            clearance_time_s=self.clearance_time_s, brake_mps2=self.brake_mps2)
+            clearance_time_s=self.clearance_time_s, brake_mps2=self.brake_mps2,
+            gate_clearance=self.gate_clearance)
 
     def horizon(self, t_s: float, states: Sequence[VehicleState]) -> Horizon:
         """The problem a tick at ``t_s`` plans for ``states`` (moving vehicles), rebuilt
