@@ -30,12 +30,13 @@ a_max = 1 m/s² and j_max = 2 m/s³ and lag behind a plan that asks for more; ``
 executes every plan exactly, as the paper's simulation does.
 
 ``--mission N`` runs a pallet mission instead (the Fig. 5 setting: ``N`` AGVs, 10 pallets,
-seed 0, no disturbances), once with the default TMS and once with the drivable one, and
-prints per run: mission time, mean and max lag (``t − τ``, s), the peak |a| and |j| the
-vehicles drove (every 0.1 s step) and the share of vehicle-steps over a_max and j_max, the
-ticks (within the limits, failed) and their median and p90 times. Itineraries there have
-several legs joined by dwells, and every new assignment starts a new itinerary that has no
-continuation yet.
+``--seeds`` (default 0), ``--disturbances`` (default none)), once per pipeline (the paper's
+pair and the drivable one, or ``--pipeline``'s), and prints per run: mission time, mean and
+max lag (``t − τ``, s), the peak |a| and |j| the vehicles drove (every 0.1 s step) and the
+share of vehicle-steps over a_max and j_max, the ticks (within the limits, failed), their
+median, p90 and longest times, and the vehicle-ticks (a vehicle in a tick's plan) whose
+plan is within that vehicle's limits. Itineraries there have several legs joined by dwells,
+and every new assignment starts a new itinerary that has no continuation yet.
 """
 
 from __future__ import annotations
@@ -87,22 +88,29 @@ def run(formulation: str, smoother: str, n_agvs: int, t_max_s: float, plane_chec
 
 
 def mission(n_agvs: int, pallets: int = 10, seed: int = 0, ideal: bool = False,
-            gate_brake_mps2: float | None = None) -> None:
-    """Default and drivable TMS on one pallet mission (no disturbances), physical vehicles
-    (or ``ideal``: every plan executed exactly), their zone gates braking at
-    ``gate_brake_mps2`` (``None``: a_max)."""
+            gate_brake_mps2: float | None = None, pipelines=("paper", "drivable"),
+            disturbances: float = 0.0) -> None:
+    """The paper and the drivable TMS on one pallet mission, physical vehicles (or
+    ``ideal``: every plan executed exactly), their zone gates braking at
+    ``gate_brake_mps2`` (``None``: a_max); ``disturbances`` per vehicle and minute
+    (``random_disturbances`` with the mission's seed)."""
     from traffic_opt.sim import make_tasks, mission_layout
 
     layout = mission_layout(n_agvs, n_aisles=10, n_loading_gates=4)
     tasks = make_tasks(layout, pallets, seed=seed)
     execution = "ideal execution" if ideal else "physical vehicles"
     gates = "" if ideal else f", gate braking {gate_brake_mps2 or 'a_max'}"
-    print(f"pallet mission: {n_agvs} AGVs, {pallets} pallets, seed {seed}, no disturbances, "
+    noise = f"disturbances {disturbances:g} per vehicle and minute" if disturbances else \
+        "no disturbances"
+    print(f"pallet mission: {n_agvs} AGVs, {pallets} pallets, seed {seed}, {noise}, "
           f"{execution}{gates}")
     print(MISSION_HEADER)
-    for name, tms in (("default", TMS(layout.roadmap)),
-                      ("drivable", TMS.drivable(layout.roadmap))):
-        res = Simulation(layout, tasks, n_agvs, tms=tms,
+    ids = [f"agv{k}" for k in range(n_agvs)]
+    for name in pipelines:
+        dist = random_disturbances(ids, 3600.0, seed=seed, rate_per_min=disturbances) \
+            if disturbances > 0 else None
+        res = Simulation(layout, tasks, n_agvs, tms=TMS(layout.roadmap, pipeline=name),
+                         disturbances=dist,
                          config=SimConfig(t_max_s=3600.0, record_every_s=None, ideal=ideal,
                                           gate_brake_mps2=gate_brake_mps2)).run()
         print(mission_line(name, res))
@@ -111,18 +119,20 @@ def mission(n_agvs: int, pallets: int = 10, seed: int = 0, ideal: bool = False,
 MISSION_HEADER = (f"{'TMS':9} {'execution':9} {'mission s':>9} {'lag mean':>8} {'lag max':>7} "
                   f"{'peak |a|':>8} {'peak |j|':>8} {'>a_max':>7} {'>j_max':>7} {'ticks':>5} "
                   f"{'within':>6} {'failed':>6} {'median ms':>9} {'p90 ms':>7} "
-                  f"{'collisions':>10}")
+                  f"{'max ms':>7} {'collisions':>10} {'vehicle-ticks within':>20}")
 
 
 def mission_line(name: str, res) -> str:
     """One row of the mission table (driven peaks and shares, lag in s, tick times in ms)."""
     s = res.summary()
+    within, n = res.vehicle_ticks
+    share = 100 * within / n if n else float("nan")
     return (f"{name:9} {res.execution:9} {res.mission_time_s:9.1f} {s['mean_lag_s']:8.3f} "
             f"{s['max_lag_s']:7.2f} {s['driven_peak_a_mps2']:8.2f} {s['driven_peak_j_mps3']:8.2f}"
             f" {100 * s['a_over_share']:6.1f}% {100 * s['j_over_share']:6.1f}% "
             f"{len(res.tick_times_s):5d} {s['within_limits_ticks']:6d} {res.failed_ticks:6d} "
-            f"{s['median_tick_ms']:9.2f} {s['p90_tick_ms']:7.2f} "
-            f"{len(res.monitor.collisions):10d}")
+            f"{s['median_tick_ms']:9.2f} {s['p90_tick_ms']:7.2f} {s['max_tick_ms']:7.1f} "
+            f"{len(res.monitor.collisions):10d} {within:>11d}/{n:<5d} {share:5.1f}%")
 
 
 def main(argv=None) -> None:
@@ -133,10 +143,13 @@ def main(argv=None) -> None:
     ap.add_argument("--t-max", type=float, default=None,
                     help="simulated seconds per run (default: lp to the end, others 10 s)")
     ap.add_argument("--disturbances", type=float, default=0.0, metavar="RATE",
-                    help="jam only: seeded stops/slow-downs per vehicle and minute "
-                         "(random_disturbances, seed 0; default 0: none)")
+                    help="seeded stops/slow-downs per vehicle and minute "
+                         "(random_disturbances; the jam: seed 0; default 0: none)")
     ap.add_argument("--mission", type=int, default=None, metavar="N",
-                    help="a pallet mission with N AGVs instead of the jam (default and drivable)")
+                    help="a pallet mission with N AGVs instead of the jam (both pipelines, "
+                         "or --pipeline's)")
+    ap.add_argument("--seeds", default="0", metavar="S,S,...",
+                    help="--mission: the missions' seeds (tasks and disturbances; default 0)")
     ap.add_argument("--ideal", action="store_true",
                     help="execute every plan exactly (the paper's simulation); default: "
                          "physical vehicles within a_max/j_max")
@@ -144,12 +157,16 @@ def main(argv=None) -> None:
                     help="--mission, physical: the deceleration the vehicles keep for their "
                          "zone gates, in [a_max, a_brake] (default a_max)")
     ap.add_argument("--pipeline", choices=("both", "paper", "drivable"), default="both",
-                    help="jam only: the paper's pair (lp + paper), the drivable pipeline, or "
-                         "both and their tick-time ratios (default)")
+                    help="the paper's pair (lp + paper), the drivable pipeline, or both (on "
+                         "the jam with their tick-time ratios; default)")
     args = ap.parse_args(argv)
     print(machine())
     if args.mission is not None:
-        mission(args.mission, ideal=args.ideal, gate_brake_mps2=args.gate_brake)
+        pipelines = ("paper", "drivable") if args.pipeline == "both" else (args.pipeline,)
+        for seed in (int(x) for x in args.seeds.split(",")):
+            mission(args.mission, seed=seed, ideal=args.ideal,
+                    gate_brake_mps2=args.gate_brake, pipelines=pipelines,
+                    disturbances=args.disturbances)
         return
     print(f"closed loop on warehouse_jam({args.agvs}), smoother {args.smoother!r}, period 1 s, "
           f"disturbances {args.disturbances:g} per vehicle and minute, "

@@ -303,8 +303,13 @@ def _mission_lines(result, tms, n_pallets: int, t_max_s: float) -> list[str]:
     lines.append(f"          {result.execution} execution: lag mean {_fmt(s['mean_lag_s'])} s, "
                  f"max {_fmt(s['max_lag_s'])} s; samples over a_max {_share(s['a_over_share'])}"
                  f", over j_max {_share(s['j_over_share'])}; {s['within_limits_ticks']} ticks "
-                 f"within the limits, {result.failed_ticks} failed")
+                 f"within the limits, {result.failed_ticks} failed; vehicle-ticks within "
+                 f"the limits {_count_share(*result.vehicle_ticks)}")
     return lines
+
+
+def _count_share(k: int, n: int) -> str:
+    return f"{k} of {n}" + (f" ({100 * k / n:.1f} %)" if n else "")
 
 
 def _share(x: float) -> str:

@@ -92,6 +92,15 @@ class SimResult:
         return sum(r.ok and r.n_vehicles > 0 and r.status != "limits_exceeded" for r in self.ticks)
 
     @property
+    def vehicle_ticks(self) -> tuple[int, int]:
+        """``(within, all)``: vehicle-ticks (a vehicle planned by a tick) whose plan is
+        within that vehicle's a_max and j_max, and all of them (a failed tick's count as
+        not within)."""
+        n = sum(r.n_vehicles for r in self.ticks)
+        over = sum(r.n_over_limits if r.ok else r.n_vehicles for r in self.ticks)
+        return n - over, n
+
+    @property
     def limits_exceeded_ticks(self) -> int:
         """Ticks whose plan exceeds a vehicle's a_max or j_max (status ``limits_exceeded``)."""
         return sum(r.ok and r.status == "limits_exceeded" for r in self.ticks)
@@ -121,6 +130,8 @@ class SimResult:
                 "mean_lag_s": self.mean_lag_s,
                 "max_lag_s": self.max_lag_s,
                 "within_limits_ticks": self.within_limits_ticks,
+                "within_limits_vehicle_ticks": self.vehicle_ticks[0],
+                "vehicle_ticks": self.vehicle_ticks[1],
                 "p90_tick_ms": 1e3 * float(np.percentile(tt, 90)) if tt.size else float("nan"),
             }
         )

@@ -379,7 +379,8 @@ class TMS:
         rec = TickRecord(t_s, True, problem.n_vehicles, problem.n_conflicts, t1 - t0, t2 - t1,
                          (t3 - t2) - result.smooth_time_s, result.smooth_time_s,
                          time.perf_counter() - t_start, result.status,
-                         f"step 1 solver {1e3 * step1:.2f} ms{cut}")
+                         f"step 1 solver {1e3 * step1:.2f} ms{cut}",
+                         len({w.vehicle for w in result.report.limit_violations}))
         self.records.append(rec)
         return rec
 

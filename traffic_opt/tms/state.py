@@ -39,7 +39,8 @@ class VehicleState:
 
 @dataclass(frozen=True)
 class TickRecord:
-    """Outcome and timing of one tick (all times wall-clock seconds)."""
+    """Outcome and timing of one tick (all times wall-clock seconds); ``n_over_limits``:
+    the vehicles whose plan exceeds their a_max or j_max (0 for a failed tick)."""
 
     t_s: float
     ok: bool
@@ -52,6 +53,7 @@ class TickRecord:
     total_s: float
     status: str = ""
     message: str = ""
+    n_over_limits: int = 0
 
 
 @dataclass(frozen=True, eq=False)
