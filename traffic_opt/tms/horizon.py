@@ -283,6 +283,12 @@ class HorizonBuilder:
             return None
         fixed = tau[:-1] < t_s + self.commit_s + 1e-12
         fixed[0] = True
+        if act.plan.report is not None and any(
+                w.vehicle == st.id for w in act.plan.report.limit_violations):
+            # a plan over this vehicle's limits is not carried on beyond what is being
+            # driven: its later segments are planned afresh with the full rows (else the
+            # continuation keeps its excess tick after tick, for up to 30 ticks)
+            x = np.where(fixed, x, np.nan)
         return readonly(x), readonly(fixed)
 
     def _map_zones(self, ids, states, zones, k0s, s_now, active):
