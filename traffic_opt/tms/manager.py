@@ -70,10 +70,13 @@ class TMS:
         the ``spline`` smoother with a deterministic ``work_limit``
         (:data:`SPLINE_WORK_PER_PERIOD_S` times the period: no wall-clock budget, so the
         result does not depend on the machine's speed),
-        ``continuation=True`` and the order improvement off (see :meth:`drivable` for what
-        was measured); a tick with no drivable crossing order plans without the rows
-        (see :meth:`plan`). ``formulation``, ``smoother``, ``formulation_options``,
-        ``smoother_options``, ``continuation`` and ``order_budget_s`` override the
+        ``continuation=True`` (a plan over a vehicle's limits is carried on only on its
+        fixed segments), the gate clearance between zone occupancies
+        (``clearance_time_s``), the MILP of last resort within the tick and the order
+        improvement off (see :meth:`drivable` for what was measured); a tick with no
+        drivable crossing order plans without the rows (see :meth:`plan`).
+        ``formulation``, ``smoother``, ``formulation_options``, ``smoother_options``,
+        ``continuation``, ``order_budget_s`` and ``clearance_time_s`` override the
         pipeline's choice one by one. The ``paper`` smoother, by name, gets
         ``cap_boundaries=True`` unless ``smoother_options`` sets it: under the paper's
         reading a vehicle at rest before a slow lane followed by a faster one would plan to
@@ -321,7 +324,10 @@ class TMS:
     def ordering(self) -> OrderCascade:
         """The crossing-order cascade of a tick (``order_rule``; the MILP, to its first
         solution, within ten periods, in the background past the tick's deadline, see
-        :meth:`plan`)."""
+        :meth:`plan`; in a deterministic pipeline within half a period, in the tick: with
+        ten, one 6-AGV drivable tick took 9.3 s)."""
+        if PIPELINES[self.pipeline]["deterministic"]:
+            return OrderCascade(self.order_rule, milp_time_limit_s=0.5 * self.period_s)
         return OrderCascade(self.order_rule, milp_time_limit_s=max(10 * self.period_s, 0.5))
 
     @property
@@ -540,13 +546,13 @@ class TMS:
     def _exact(self, cascade: OrderCascade, problem: Problem, keys: Sequence,
                kinematic: bool, deadline: float | None):
         """The MILP of last resort: in this call without a deadline or in a deterministic
-        pipeline (``"drivable"``; within its cap of ten periods); else, in the
+        pipeline (``"drivable"``; within half a period); else, in the
         background (:class:`~traffic_opt.tms.ordering.BackgroundSearch`), waited for only
         until the deadline. A search still running from an earlier tick is waited for
         instead of starting another; its order goes to the next tick."""
         if deadline is None or PIPELINES[self.pipeline]["deterministic"]:
-            # in this call: whether a background search finishes before the deadline
-            # depends on the machine's speed (measured on pallet missions: 10-45 ms)
+            # in this call (within half a period, see ordering): whether a background
+            # search finishes before the deadline depends on the machine's speed
             return cascade.exact(problem, kinematic=kinematic)
         if not self._search.pending:
             self._search.start(cascade, problem, keys, kinematic=kinematic)
