@@ -68,6 +68,7 @@ def test_params_and_flags():
         "limit_subdivisions": 8,
         "solver": "clarabel",
         "time_limit_s": None,
+        "work_limit": None,
     }
     assert "subdivisions=8" in repr(sm)
     assert PaperSmoother.continuous and SplineSmoother.continuous

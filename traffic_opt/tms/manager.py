@@ -81,8 +81,8 @@ class TMS:
         ``cap_boundaries=True`` unless ``smoother_options`` sets it: under the paper's
         reading a vehicle at rest before a slow lane followed by a faster one would plan to
         stand still at every tick (see :class:`~traffic_opt.smoothing.paper.PaperSmoother`).
-        The default stays ``"paper"`` until the drivable
-        pipeline meets the jam's tick-time targets (``benchmarks.tms``, issue 21).
+        The default stays ``"paper"``: the drivable pipeline misses issue 21's targets
+        (measured: 96 % of vehicle-ticks within the limits at 3 AGVs, 89 % at 6, not 99 %).
     formulation, smoother
         Step-1 formulation and Step-2 smoother (names or instances), with their options;
         ``None``: the pipeline's (``lp``; ``paper`` or ``spline``). By name, a formulation
