@@ -96,3 +96,28 @@ def test_gate_clearance_keeps_a_small_mission_within_the_limits():
     within, n, lag = out["auto"]
     assert within >= 0.97 * n and lag < 0.5
     assert out[0.0][0] < within
+
+
+def test_a_tick_without_a_feasible_order_drops_the_gate_clearance_first(wh):
+    """A cruises at 1.5 m/s inside a 0.5 m zone (it goes first, and leaves it at 0.5/1.5 =
+    0.33 s); B moves at 1 m/s 1 m before it and cannot wait (v_min = 1 m/s): it enters by
+    1.0 s. With the 1.0 s gate clearance B could enter at 1.33 s at the earliest: no order is
+    feasible. Without it B may enter 0.67 s after A has left, cruising, within the limits:
+    the drivable pipeline plans that (keeping the kinematic rows); the paper pair fails."""
+    from traffic_opt.errors import InfeasibleError
+    from traffic_opt.problem import Conflict, Problem, Vehicle
+    from traffic_opt.tms.horizon import Horizon
+
+    rm, _ = wh
+    lim = {"a_max_mps2": 1.0, "j_max_mps3": 2.0}
+    a = Vehicle("A", [0.5, 4.0, 4.0], [0.05] * 3, [1.5] * 3, v0_mps=1.5, **lim)
+    b = Vehicle("B", [1.0, 0.5, 4.0], [1.0, 0.05, 0.05], [1.5] * 3, v0_mps=1.0, **lim)
+    p = Problem((a, b), (Conflict(("A", "B"), ((0, 0), (1, 1))),), 1.0)
+    h = Horizon(p, (("A", "B", "a", "b", 0, 1),), np.zeros(2), None)
+    plan = TMS(rm, pipeline="drivable").plan(h)
+    assert plan.extra.get("gate_clearance_dropped") and "kinematic_rows_dropped" not in plan.extra
+    assert plan.schedule.problem.clearance_time_s == 0.0 and plan.status == "optimal"
+    t_a, t_b = plan.schedule.vehicle_times(0), plan.schedule.vehicle_times(1)
+    assert t_a[1] <= t_b[1] <= 1.0 + 1e-9  # A leaves first, B enters by 1 s
+    with pytest.raises(InfeasibleError):
+        TMS(rm).plan(h)

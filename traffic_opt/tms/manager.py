@@ -153,17 +153,13 @@ class TMS:
         without), so it stays off.
     clearance_time_s
         Least time between one vehicle leaving a zone and the next entering it, in every
-        tick's problem. ``"auto"`` (default): the pipeline's, 0 in ``"paper"`` (the
-        paper's), and in ``"drivable"`` the *gate clearance*
-        (:func:`~traffic_opt.tms.horizon.gate_clearance_s`, 1.0 s at 1.5 m/s, a_max = 1 m/s²,
-        j_max = 2 m/s³): the time a second vehicle at the tick's fastest segment speed
-        needs to stop at its zone gate, so that its plan never drives into a closed gate
-        (with less, the physical vehicle brakes for the gate, falls off its plan and is
-        planned afresh, often over its limits: on the 3-AGV pallet mission, seed 0, 84.7 %
-        of vehicle-ticks within the limits without it, 92.4 % with 0.5 s, 97.4 % with
-        1.0 s, and the mission 378 → 346 s). A number is used as it is, in either
-        pipeline. The VDA 5050 master control plans with 2 s, its allowance for the state
-        and the order update that release the zone (see docs/vda5050.md).
+        tick's problem. ``"auto"`` (default): 0 in ``"paper"`` (the paper's), and in
+        ``"drivable"`` the *gate clearance* (:func:`~traffic_opt.tms.horizon.gate_clearance_s`,
+        1.0 s at 1.5 m/s, 1 m/s², 2 m/s³), dropped in a tick where no order is feasible
+        with it: a second vehicle's plan then never drives into a closed gate, which would
+        make the physical vehicle brake, fall off its plan and be planned afresh, often over
+        its limits (benchmarks/README.md, issue 21). A number is used as it is. The VDA 5050
+        master plans with 2 s, its allowance for the zone release (docs/vda5050.md).
     brake_mps2
         Deceleration of the *commit rule*: a vehicle whose jerk-limited stop (at this and
         ``j_max_mps3``, from its speed and acceleration) cannot end before a zone's entry
@@ -294,18 +290,15 @@ class TMS:
 
         The TMS whose plans stay within ``a_max``/``j_max`` tick after tick: ``lp`` with
         the kinematic rows, the ``spline`` smoother and ``continuation=True``. The spline
-        gets a deterministic budget (``work_limit``, :data:`SPLINE_WORK_PER_PERIOD_S`
-        times the period, unless ``smoother_options`` sets it or a ``time_limit_s``):
-        from a disturbed state whose limits cannot be met its QP otherwise took up to 14 s
-        in one tick. The budget is per smoothing call; a
-        tick that tries another crossing order (or the retry from a = 0) smooths again.
+        gets a deterministic budget per smoothing call (``work_limit``,
+        :data:`SPLINE_WORK_PER_PERIOD_S` times the period, unless ``smoother_options`` sets
+        it or a ``time_limit_s``): from a disturbed state whose limits cannot be met its QP
+        otherwise took up to 14 s in one tick.
         The crossing-order improvement is off here unless ``order_budget_s`` is given: on
         the 30-AGV jam it cut the mission from 100.8 to 99.9 s but left only 94 of 100 ticks
         within the limits, against 101 of 101 without it (``benchmarks.tms``, 2026-12-17).
-        Other parameters as for :class:`TMS` (not ``formulation``, ``smoother``,
-        ``formulation_options``, ``continuation``)."""
-        for name in ("pipeline", "formulation", "smoother", "formulation_options",
-                     "continuation"):
+        Other parameters as for :class:`TMS`, except ``pipeline`` and what it fixes."""
+        for name in ("pipeline", "formulation", "smoother", "formulation_options", "continuation"):
             if name in options:
                 raise ProblemError("TMS.drivable fixes it; use TMS(pipeline='drivable', "
                                    f"{name}=...) to override it", name)
@@ -408,11 +401,10 @@ class TMS:
             pipeline uses no part of it (no improvement, the MILP in this call): its plan
             does not depend on the machine's speed.
 
-        In the ``"drivable"`` pipeline, when no crossing order is feasible with the kinematic
-        rows (the MILP of last resort included), the tick plans once more without them: a
-        verified plan over the limits (status ``limits_exceeded``, ``extra`` key
-        ``"kinematic_rows_dropped"``) instead of a failed tick (on a 3-AGV pallet mission 9
-        of 374 drivable ticks failed so, while the paper's pair had a plan at every tick).
+        In ``"drivable"``, when no order is feasible (the MILP included), the tick plans again
+        without the gate clearance (``extra`` key ``"gate_clearance_dropped"``), then also
+        without the kinematic rows (``"kinematic_rows_dropped"``, a plan over the limits)
+        instead of failing (9 of 374 ticks of a 3-AGV pallet mission did without the rows).
 
         Raises
         ------
@@ -424,29 +416,39 @@ class TMS:
         if budget_s is not None:
             deadline = time.perf_counter() + budget_s - self.STEP2_RESERVE * self.period_s
 
-        def attempt(model=None):
+        def attempt(model=None, p=problem, flag=None):
             try:
-                return self._plan_once(problem, keys, reference, deadline, model)
+                out = self._plan_once(p, keys, reference, deadline, model)
             except SolverError:
-                if not any(v.a0_mps2 for v in problem.vehicles):
+                if not any(v.a0_mps2 for v in p.vehicles):
                     raise
                 # A disturbance can leave (v, a) that the smoother cannot leave with v ≥ 0
                 # (e.g. braking hard at low speed): retry from a = 0 (the speed stays
                 # continuous).
-                calm = Problem(
-                    tuple(dataclasses.replace(v, a0_mps2=0.0) for v in problem.vehicles),
-                    problem.conflicts, problem.clearance_time_s, problem.geometry)
+                calm = Problem(tuple(dataclasses.replace(v, a0_mps2=0.0) for v in p.vehicles),
+                               p.conflicts, p.clearance_time_s, p.geometry)
                 out = self._plan_once(calm, keys, reference, deadline, model)
-                return out.with_(extra={**out.extra, "a0_reset": True})
+                out = out.with_(extra={**out.extra, "a0_reset": True})
+            return out if flag is None else out.with_(extra={**out.extra, flag: True})
 
         try:
             return attempt()
         except InfeasibleError:
             model = self._formulation()
-            if self.pipeline != "drivable" or not model.get_params().get("kinematic", False):
+            rows = model.get_params().get("kinematic", False)
+            if self.pipeline != "drivable" or not (rows or self.gate_clearance):
                 raise
-            out = attempt(copy.copy(model).set_params(kinematic=False))
-            return out.with_(extra={**out.extra, "kinematic_rows_dropped": True})
+        # without the gate clearance (a vehicle may then brake at its gate), then without rows
+        bare = Problem(problem.vehicles, problem.conflicts, self.clearance_time_s,
+                       problem.geometry)
+        if bare.clearance_time_s < problem.clearance_time_s:
+            try:
+                return attempt(p=bare, flag="gate_clearance_dropped")
+            except InfeasibleError:
+                if not rows:
+                    raise
+        return attempt(copy.copy(model).set_params(kinematic=False), bare,
+                       "kinematic_rows_dropped")
 
     # ---- internals -------------------------------------------------------------------------
 
