@@ -80,9 +80,9 @@ def test_drivable_closed_loop_on_the_crossing_is_within_the_limits():
 
 @pytest.mark.slow
 def test_gate_clearance_keeps_a_small_mission_within_the_limits():
-    """Two physical AGVs, two pallets (about 40 s of computing): with the gate clearance
+    """Two physical AGVs, two pallets (about 20 s of computing): with the gate clearance
     at least 97 % of the ticks are within the limits and the vehicles lag at most 0.5 s;
-    without it (``clearance_time_s=0``) fewer are (measured: 276 against 250 of 282), and
+    without it (``clearance_time_s=0``) fewer are (measured: 276 against 249 of 282), and
     both complete the mission without collision."""
     out = {}
     for clearance in ("auto", 0.0):
