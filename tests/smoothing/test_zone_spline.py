@@ -252,7 +252,7 @@ def test_the_time_budget_stops_the_rounds_and_the_plan_stays_safe(monkeypatch):
     stop, and the plan still passes every safety check (kept times, zones, v ≥ 0)."""
     import types
 
-    from traffic_opt.smoothing import spline, spline_qp, spline_solve, zone_spline
+    from traffic_opt.smoothing import spline, spline_budget, spline_qp, zone_spline
 
     from .test_smoothers import make_schedule
 
@@ -267,7 +267,7 @@ def test_the_time_budget_stops_the_rounds_and_the_plan_stays_safe(monkeypatch):
 
     fake = types.SimpleNamespace(perf_counter=lambda: clock[0])
     monkeypatch.setattr(spline_qp, "solve_qp", slow)
-    for module in (spline, spline_qp, spline_solve, zone_spline):
+    for module in (spline, spline_budget, zone_spline):
         monkeypatch.setattr(module, "time", fake)
     assert not to.smooth(s, "zone_spline").smoother_timed_out
     pl = to.smooth(s, "zone_spline", time_limit_s=0.06)

@@ -3,13 +3,13 @@
 The QP of several vehicles is block diagonal (they share no unknowns), built and solved on
 the flat piece arrays of :class:`~traffic_opt.smoothing.paper.Pieces`. :func:`optimise` runs
 the constraint generation (rows added where the last solution violates them), :class:`FleetQP`
-holds the cost and assembles the rows, :func:`solve_qp` (:mod:`.spline_solve`) calls
-Clarabel (or OSQP). The design and the measurements behind it are in ``docs/spline.md``.
+holds the cost and assembles the rows, :func:`~.spline_budget.solve_qp` calls Clarabel (or
+OSQP) within the call's budget. The design and the measurements behind it are in
+``docs/spline.md``.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,7 +20,7 @@ import scipy.sparse.linalg as spla
 from ..polynomials import bernstein_matrix, bernstein_values, power_scale
 from . import fixfix
 from .paper import Pieces
-from .spline_solve import solve_qp
+from .spline_budget import QPBudget, solve_qp
 
 __all__ = ["FleetQP", "FleetSolution", "RowGroup", "optimise", "solve_qp"]
 
@@ -241,11 +241,11 @@ class FleetQP:
         return sps.csc_matrix((v, (r, c)), shape=(size, size))
 
     def solve(self, groups: list[RowGroup], solver: str,
-              deadline: float | None = None) -> np.ndarray | None:
+              budget: QPBudget | None = None) -> np.ndarray | None:
         """The QP with the active rows of ``groups``; x with the excess columns, or None.
 
         Solved on the reduced unknowns (:meth:`reduce`) when possible, else (or when that
-        solve fails) on all of them, by ``deadline`` (``time.perf_counter()`` seconds).
+        solve fails) on all of them, within ``budget``.
         """
         (rr, cc, vv), b, pieces = self._rows(groups)
         m = b.size
@@ -262,11 +262,11 @@ class FleetQP:
             col[S] = np.arange(ns)
             col[self.n :] = ns + np.arange(ne)
             A = sps.csc_matrix((vv, (rr, col[cc])), shape=(m, ns + ne))
-            z = solve_qp(Pt, np.concatenate((qt, q[self.n :])), A, b, solver, deadline)
+            z = solve_qp(Pt, np.concatenate((qt, q[self.n :])), A, b, solver, budget)
             if z is not None:
                 return back(z[:ns], z[ns:])
         A = sps.csc_matrix((vv, (rr, cc)), shape=(m, self.ncol))
-        return solve_qp(self._p_matrix(full=False), q, A, b, solver, deadline)
+        return solve_qp(self._p_matrix(full=False), q, A, b, solver, budget)
 
     def _rows(self, groups: list[RowGroup]):
         """``A x ≤ b`` of the active rows (and ``e ≥ 0``) as ``((rows, cols, values), b)``,
@@ -420,7 +420,7 @@ class FleetSolution:
     rounds
         Number of solves (the first, unconstrained one included).
     timed_out
-        Whether the rounds stopped at the deadline.
+        Whether the rounds stopped at the budget (deadline or work limit).
     """
 
     coeffs: np.ndarray | None
@@ -430,7 +430,7 @@ class FleetSolution:
 
 
 def optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, *, subdivisions,
-             limit_subdivisions, solver, deadline=None, knot_rows=None) -> FleetSolution:
+             limit_subdivisions, solver, budget=None, knot_rows=None) -> FleetSolution:
     """Constraint generation on the fleet QP of the vehicles ``vidx``.
 
     Parameters
@@ -444,9 +444,10 @@ def optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, *, subdivisions,
         (``nan`` where none).
     subdivisions, limit_subdivisions, solver
         As in :class:`~traffic_opt.smoothing.spline.SplineSmoother`.
-    deadline
-        ``time.perf_counter()`` seconds: the rounds stop there with the last round's
-        solution (a relaxation: :func:`.spline_choice.choose` checks it exactly).
+    budget
+        A :class:`~.spline_budget.QPBudget` (or ``None``): once it is spent the rounds stop
+        with the last round's solution (a relaxation: :func:`.spline_choice.choose` checks
+        it exactly).
     knot_rows
         ``None`` or ``[(sign, pk, S)]``: ``sign · s ≤ sign · S`` on the pieces ``pk`` (flat
         in ``pieces``), hard rows as ``v ≥ 0`` (:mod:`.zone_spline`'s position bounds).
@@ -530,13 +531,13 @@ def optimise(pieces, vidx, vehicles, paper_cost, a_max, j_max, *, subdivisions,
                 g.act[grown] = True
         if not grew:
             break
-        if deadline is not None and time.perf_counter() >= deadline:
+        if budget is not None and budget.exhausted:
             timed_out = True
             break
-        x_new = qp.solve(groups, solver, deadline)
+        x_new = qp.solve(groups, solver, budget)
         rounds += 1
         if x_new is None:
-            if deadline is not None and time.perf_counter() >= deadline:
+            if budget is not None and budget.exhausted:
                 timed_out = True
                 break
             return FleetSolution(None, None, rounds, timed_out)

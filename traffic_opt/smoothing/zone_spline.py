@@ -40,7 +40,7 @@ Guarantees
   schedule (``schedule``, ``None`` when no vehicle was retimed), and
   :func:`traffic_opt.smooth` verifies the plan against it: zones, speeds, kept times,
   limits and, in geometric problems, the plane distance, all re-derived independently.
-* With ``time_limit_s`` all QPs share the budget, as in ``spline``.
+* With ``time_limit_s`` or ``work_limit`` all QPs share the budget, as in ``spline``.
 
 What the freedom buys is measured, not proven: with the LP's ratio and start/stop rows at
 the whole ``a_max`` (:func:`traffic_opt.drivable.drivable_plan`) the 30-AGV warehouse
@@ -59,6 +59,7 @@ from ..polynomials import poly_eval
 from .base import SmootherResult
 from .paper import Pieces
 from .spline import SplineSmoother, fleet_coefficients
+from .spline_budget import QPBudget
 from .spline_choice import choose
 
 __all__ = [
@@ -197,7 +198,7 @@ class ZoneSplineSmoother(SplineSmoother):
         Keep every zone entry and exit time exactly (default); ``False``: only as bounds
         (at or before the entry at its time, at or past the exit at its time), see
         :func:`boundary_codes`.
-    subdivisions, limits, limit_subdivisions, solver, time_limit_s
+    subdivisions, limits, limit_subdivisions, solver, time_limit_s, work_limit
         As in :class:`~traffic_opt.smoothing.spline.SplineSmoother`.
 
     Notes
@@ -219,6 +220,7 @@ class ZoneSplineSmoother(SplineSmoother):
         limit_subdivisions: int = 8,
         solver: str = "clarabel",
         time_limit_s: float | None = None,
+        work_limit: float | None = None,
     ):
         super().__init__(
             subdivisions=subdivisions,
@@ -226,6 +228,7 @@ class ZoneSplineSmoother(SplineSmoother):
             limit_subdivisions=limit_subdivisions,
             solver=solver,
             time_limit_s=time_limit_s,
+            work_limit=work_limit,
         )
         self.zones_exact = zones_exact
 
@@ -238,6 +241,7 @@ class ZoneSplineSmoother(SplineSmoother):
         pieces, a_max, j_max, h_all, paper_cost, options = self.fleet_inputs(schedule)
         t_start = time.perf_counter()
         deadline = None if self.time_limit_s is None else t_start + float(self.time_limit_s)
+        budget = QPBudget(deadline, self.work_limit)
         codes = list(boundary_codes(problem, schedule.speed_mps, zones_exact=self.zones_exact))
         times = schedule.times_s
         # per vehicle, the best so far: (relative excess, info, trajectory, speeds or None)
@@ -249,7 +253,7 @@ class ZoneSplineSmoother(SplineSmoother):
 
         def run(grouped, sub, sub_h, idx, opts):
             """The QP for the vehicles ``idx`` (pieces ``grouped`` into the QP's segments),
-            the choice per vehicle, and whether the deadline cut it."""
+            the choice per vehicle, and whether the budget cut it."""
             veh = [vehicles[i] for i in idx]
             c = fleet_coefficients(
                 grouped,
@@ -259,7 +263,7 @@ class ZoneSplineSmoother(SplineSmoother):
                 a_max[idx],
                 j_max[idx],
                 opts,
-                deadline,
+                budget,
             )
             inf_s, out_s = choose(
                 sub,
@@ -320,7 +324,7 @@ class ZoneSplineSmoother(SplineSmoother):
                     continue  # over the limits within the bounds: the spline below
                 again.append(i)
             todo = np.array(again, dtype=int)
-            if todo.size == 0 or (deadline is not None and time.perf_counter() >= deadline):
+            if todo.size == 0 or budget.exhausted:
                 break
         # Vehicles with nothing within the bounds, or over their limits: the spline with
         # every τ_k kept, unless the retimed trajectory has the smaller excess.

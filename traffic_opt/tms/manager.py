@@ -29,17 +29,30 @@ from .ordering import ORDER_RULES, BackgroundSearch, OrderCascade, executed_orde
 from .state import ActivePlan, TickRecord, VehicleState
 from .zones import place_table, table_of_rows
 
-__all__ = ["PIPELINES", "TMS"]
+__all__ = ["PIPELINES", "SPLINE_WORK_PER_PERIOD_S", "TMS"]
+
+#: The drivable pipeline's spline budget per second of the period: the ``work_limit``
+#: (:class:`~traffic_opt.smoothing.spline.SplineSmoother`) of one smoothing call is this
+#: times ``period_s``. A work limit, not a wall-clock one, so that the same seed gives the
+#: same mission on a loaded machine (issue 21). Measured on a 2-core AMD EPYC
+#: (2026-12-18, the 3-AGV pallet mission under disturbances): about 70 ns of CPU time per
+#: unit on the largest QPs, so 4e6 units are about 0.28 s; the largest call of that mission
+#: needed 4.9e6 units (99 % of the calls under 2.2e6).
+SPLINE_WORK_PER_PERIOD_S = 4e6
 
 #: The values of ``TMS(pipeline=...)``: what each sets when it is not given explicitly.
 PIPELINES = {
     # the paper's pair: lp without kinematic rows, the paper's smoother
     "paper": {"formulation": "lp", "smoother": "paper", "kinematic": False,
-              "continuation": False, "order_budget_share": 0.15, "order_hold_s": 0.0},
+              "continuation": False, "order_budget_share": 0.15, "order_hold_s": 0.0,
+              "deterministic": False, "gate_clearance": False},
     # plans within a_max/j_max: lp with kinematic rows, the spline, the continuation, no
-    # order improvement (measured: it costs ticks within the limits, see TMS.drivable)
+    # order improvement (measured: it costs ticks within the limits, see TMS.drivable);
+    # deterministic: no wall-clock budget decides a plan (the spline's is a work limit, the
+    # MILP of last resort is waited for, see TMS.plan)
     "drivable": {"formulation": "lp", "smoother": "spline", "kinematic": True,
-                 "continuation": True, "order_budget_share": 0.0, "order_hold_s": 0.0},
+                 "continuation": True, "order_budget_share": 0.0, "order_hold_s": 0.0,
+                 "deterministic": True, "gate_clearance": True},
 }
 
 
@@ -54,17 +67,22 @@ class TMS:
         ``"paper"`` (default): the paper's pair, ``lp`` without its kinematic rows and the
         ``paper`` smoother, no continuation, the order improvement on (``order_budget_s``
         ``"auto"`` is 15 % of the period). ``"drivable"``: ``lp`` with its kinematic rows,
-        the ``spline`` smoother with a quarter of the period as its ``time_limit_s``,
-        ``continuation=True`` and the order improvement off (see :meth:`drivable` for what
-        was measured); a tick with no drivable crossing order plans without the rows
-        (see :meth:`plan`). ``formulation``, ``smoother``, ``formulation_options``,
-        ``smoother_options``, ``continuation`` and ``order_budget_s`` override the
+        the ``spline`` smoother with a deterministic ``work_limit``
+        (:data:`SPLINE_WORK_PER_PERIOD_S` times the period: no wall-clock budget, so the
+        result does not depend on the machine's speed),
+        ``continuation=True`` (a plan over a vehicle's limits is carried on only on its
+        fixed segments), the gate clearance between zone occupancies
+        (``clearance_time_s``), the MILP of last resort within the tick and the order
+        improvement off (see :meth:`drivable` for what was measured); a tick with no
+        drivable crossing order plans without the rows (see :meth:`plan`).
+        ``formulation``, ``smoother``, ``formulation_options``, ``smoother_options``,
+        ``continuation``, ``order_budget_s`` and ``clearance_time_s`` override the
         pipeline's choice one by one. The ``paper`` smoother, by name, gets
         ``cap_boundaries=True`` unless ``smoother_options`` sets it: under the paper's
         reading a vehicle at rest before a slow lane followed by a faster one would plan to
         stand still at every tick (see :class:`~traffic_opt.smoothing.paper.PaperSmoother`).
-        The default stays ``"paper"`` until the drivable
-        pipeline meets the jam's tick-time targets (``benchmarks.tms``, issue 21).
+        The default stays ``"paper"``: the drivable pipeline misses issue 21's targets
+        (measured: 96 % of vehicle-ticks within the limits at 3 AGVs, 89 % at 6, not 99 %).
     formulation, smoother
         Step-1 formulation and Step-2 smoother (names or instances), with their options;
         ``None``: the pipeline's (``lp``; ``paper`` or ``spline``). By name, a formulation
@@ -127,17 +145,18 @@ class TMS:
         one only if it saves at least this much total travel time per vehicle whose
         crossing order it reverses on a zone of the executed plan
         (:func:`~traffic_opt.tms.ordering.switch_pays`). ``"auto"`` is the pipeline's, 0
-        (off) in both. Measured on the physically driven 30-AGV jam (``python -m
-        benchmarks.order_loop``, 2026-12-18): without it the search flips 300–800 zone
-        orders over 10–18 ticks, half to all of them back to the order of two changes
-        before, for 0.02–0.2 s of mean travel time each; 0.5–1.5 s cut the flips by 30–85 %
-        but not the mission time (122.4–128.3 s in six runs against 119.9–127.8 s in nine
-        without), so it stays off.
+        (off) in both: on the physically driven 30-AGV jam 0.5–1.5 s cut the order flips by
+        30–85 % but not the mission time (``python -m benchmarks.order_loop``, figures in
+        benchmarks/README.md).
     clearance_time_s
         Least time between one vehicle leaving a zone and the next entering it, in every
-        tick's problem (0: the paper's). The VDA 5050 master control plans with 2 s, its
-        allowance for the state and the order update that release the zone (see
-        docs/vda5050.md).
+        tick's problem. ``"auto"`` (default): 0 in ``"paper"`` (the paper's), and in
+        ``"drivable"`` the *gate clearance* (:func:`~traffic_opt.tms.horizon.gate_clearance_s`,
+        1.0 s at 1.5 m/s, 1 m/s², 2 m/s³), dropped in a tick where no order is feasible
+        with it: a second vehicle's plan then never drives into a closed gate, which would
+        make the physical vehicle brake, fall off its plan and be planned afresh, often over
+        its limits (benchmarks/README.md, issue 21). A number is used as it is. The VDA 5050
+        master plans with 2 s, its allowance for the zone release (docs/vda5050.md).
     brake_mps2
         Deceleration of the *commit rule*: a vehicle whose jerk-limited stop (at this and
         ``j_max_mps3``, from its speed and acceleration) cannot end before a zone's entry
@@ -174,7 +193,7 @@ class TMS:
                  plane_check: bool = True, coordinate: bool = True,
                  continuation: bool | None = None, continuation_weight: float = 1e-3,
                  commit_s: float = 0.0, order_budget_s: float | str | None = "auto",
-                 order_hold_s: float | str = "auto", clearance_time_s: float = 0.0,
+                 order_hold_s: float | str = "auto", clearance_time_s: float | str = "auto",
                  brake_mps2: float | None = None):
         rm = getattr(roadmap, "roadmap", roadmap)
         if not isinstance(rm, Roadmap):
@@ -192,10 +211,12 @@ class TMS:
         self.formulation_options = dict(formulation_options or {})
         self.smoother_options = dict(smoother_options or {})
         self.period_s = float(period_s)
-        if pipeline == "drivable" and self.smoother == "spline":
+        if pipeline == "drivable" and self.smoother == "spline" \
+                and "time_limit_s" not in self.smoother_options:
             # from a disturbed state whose limits cannot be met the spline's QP otherwise
-            # took up to 14 s in one tick
-            self.smoother_options.setdefault("time_limit_s", 0.25 * self.period_s)
+            # took up to 14 s in one tick; a work limit keeps the loop deterministic
+            self.smoother_options.setdefault("work_limit",
+                                             SPLINE_WORK_PER_PERIOD_S * self.period_s)
         if self.smoother == "paper":
             # the paper's reading stalls a receding horizon before a slow lane followed by a
             # faster one (see PaperSmoother, cap_boundaries)
@@ -237,9 +258,12 @@ class TMS:
             raise ProblemError(f"must be 'auto' or finite and >= 0, got {order_hold_s!r}",
                                "order_hold_s")
         self.order_hold_s = float(order_hold_s)
-        if not (isinstance(clearance_time_s, (int, float)) and math.isfinite(clearance_time_s)
-                and clearance_time_s >= 0):
-            raise ProblemError(f"must be finite and >= 0, got {clearance_time_s!r}",
+        self.gate_clearance = clearance_time_s == "auto" and chosen["gate_clearance"]
+        if clearance_time_s == "auto":
+            clearance_time_s = 0.0
+        elif not (isinstance(clearance_time_s, (int, float)) and math.isfinite(clearance_time_s)
+                  and clearance_time_s >= 0):
+            raise ProblemError(f"must be 'auto' or finite and >= 0, got {clearance_time_s!r}",
                                "clearance_time_s")
         self.clearance_time_s = float(clearance_time_s)
         if brake_mps2 is not None and not (
@@ -263,17 +287,15 @@ class TMS:
 
         The TMS whose plans stay within ``a_max``/``j_max`` tick after tick: ``lp`` with
         the kinematic rows, the ``spline`` smoother and ``continuation=True``. The spline
-        gets a quarter of the period as its budget (``time_limit_s``, unless
-        ``smoother_options`` sets one): from a disturbed state whose limits cannot be met
-        its QP otherwise took up to 14 s in one tick. The budget is per smoothing call; a
-        tick that tries another crossing order (or the retry from a = 0) smooths again.
+        gets a deterministic budget per smoothing call (``work_limit``,
+        :data:`SPLINE_WORK_PER_PERIOD_S` times the period, unless ``smoother_options`` sets
+        it or a ``time_limit_s``): from a disturbed state whose limits cannot be met its QP
+        otherwise took up to 14 s in one tick.
         The crossing-order improvement is off here unless ``order_budget_s`` is given: on
         the 30-AGV jam it cut the mission from 100.8 to 99.9 s but left only 94 of 100 ticks
         within the limits, against 101 of 101 without it (``benchmarks.tms``, 2026-12-17).
-        Other parameters as for :class:`TMS` (not ``formulation``, ``smoother``,
-        ``formulation_options``, ``continuation``)."""
-        for name in ("pipeline", "formulation", "smoother", "formulation_options",
-                     "continuation"):
+        Other parameters as for :class:`TMS`, except ``pipeline`` and what it fixes."""
+        for name in ("pipeline", "formulation", "smoother", "formulation_options", "continuation"):
             if name in options:
                 raise ProblemError("TMS.drivable fixes it; use TMS(pipeline='drivable', "
                                    f"{name}=...) to override it", name)
@@ -292,7 +314,10 @@ class TMS:
     def ordering(self) -> OrderCascade:
         """The crossing-order cascade of a tick (``order_rule``; the MILP, to its first
         solution, within ten periods, in the background past the tick's deadline, see
-        :meth:`plan`)."""
+        :meth:`plan`; in a deterministic pipeline within half a period, in the tick: with
+        ten, one 6-AGV drivable tick took 9.3 s)."""
+        if PIPELINES[self.pipeline]["deterministic"]:
+            return OrderCascade(self.order_rule, milp_time_limit_s=0.5 * self.period_s)
         return OrderCascade(self.order_rule, milp_time_limit_s=max(10 * self.period_s, 0.5))
 
     @property
@@ -304,7 +329,8 @@ class TMS:
             footprint_radius_m=self.footprint_radius_m,
             plane_check=self.coordinate and self.plane_check, continuation=self.continuation,
             continuation_weight=self.continuation_weight, commit_s=self.commit_s,
-            clearance_time_s=self.clearance_time_s, brake_mps2=self.brake_mps2)
+            clearance_time_s=self.clearance_time_s, brake_mps2=self.brake_mps2,
+            gate_clearance=self.gate_clearance)
 
     def horizon(self, t_s: float, states: Sequence[VehicleState]) -> Horizon:
         """The problem a tick at ``t_s`` plans for ``states`` (moving vehicles), rebuilt
@@ -349,7 +375,8 @@ class TMS:
         rec = TickRecord(t_s, True, problem.n_vehicles, problem.n_conflicts, t1 - t0, t2 - t1,
                          (t3 - t2) - result.smooth_time_s, result.smooth_time_s,
                          time.perf_counter() - t_start, result.status,
-                         f"step 1 solver {1e3 * step1:.2f} ms{cut}")
+                         f"step 1 solver {1e3 * step1:.2f} ms{cut}",
+                         len({w.vehicle for w in result.report.limit_violations}))
         self.records.append(rec)
         return rec
 
@@ -367,13 +394,14 @@ class TMS:
             :attr:`STEP2_RESERVE` of the period is kept for Step 2 and the verifier, and the
             MILP of last resort is waited for until then (it goes on in the background);
             the first feasible candidate order is always solved and smoothed. ``None``: the
-            improvement's own budget, and the MILP in this call.
+            improvement's own budget, and the MILP in this call. The ``"drivable"``
+            pipeline uses no part of it (no improvement, the MILP in this call): its plan
+            does not depend on the machine's speed.
 
-        In the ``"drivable"`` pipeline, when no crossing order is feasible with the kinematic
-        rows (the MILP of last resort included), the tick plans once more without them: a
-        verified plan over the limits (status ``limits_exceeded``, ``extra`` key
-        ``"kinematic_rows_dropped"``) instead of a failed tick (on a 3-AGV pallet mission 9
-        of 374 drivable ticks failed so, while the paper's pair had a plan at every tick).
+        In ``"drivable"``, when no order is feasible (the MILP included), the tick plans again
+        without the gate clearance (``extra`` key ``"gate_clearance_dropped"``), then also
+        without the kinematic rows (``"kinematic_rows_dropped"``, a plan over the limits)
+        instead of failing (9 of 374 ticks of a 3-AGV pallet mission did without the rows).
 
         Raises
         ------
@@ -385,29 +413,39 @@ class TMS:
         if budget_s is not None:
             deadline = time.perf_counter() + budget_s - self.STEP2_RESERVE * self.period_s
 
-        def attempt(model=None):
+        def attempt(model=None, p=problem, flag=None):
             try:
-                return self._plan_once(problem, keys, reference, deadline, model)
+                out = self._plan_once(p, keys, reference, deadline, model)
             except SolverError:
-                if not any(v.a0_mps2 for v in problem.vehicles):
+                if not any(v.a0_mps2 for v in p.vehicles):
                     raise
                 # A disturbance can leave (v, a) that the smoother cannot leave with v ≥ 0
                 # (e.g. braking hard at low speed): retry from a = 0 (the speed stays
                 # continuous).
-                calm = Problem(
-                    tuple(dataclasses.replace(v, a0_mps2=0.0) for v in problem.vehicles),
-                    problem.conflicts, problem.clearance_time_s, problem.geometry)
+                calm = Problem(tuple(dataclasses.replace(v, a0_mps2=0.0) for v in p.vehicles),
+                               p.conflicts, p.clearance_time_s, p.geometry)
                 out = self._plan_once(calm, keys, reference, deadline, model)
-                return out.with_(extra={**out.extra, "a0_reset": True})
+                out = out.with_(extra={**out.extra, "a0_reset": True})
+            return out if flag is None else out.with_(extra={**out.extra, flag: True})
 
         try:
             return attempt()
         except InfeasibleError:
             model = self._formulation()
-            if self.pipeline != "drivable" or not model.get_params().get("kinematic", False):
+            rows = model.get_params().get("kinematic", False)
+            if self.pipeline != "drivable" or not (rows or self.gate_clearance):
                 raise
-            out = attempt(copy.copy(model).set_params(kinematic=False))
-            return out.with_(extra={**out.extra, "kinematic_rows_dropped": True})
+        # without the gate clearance (a vehicle may then brake at its gate), then without rows
+        bare = Problem(problem.vehicles, problem.conflicts, self.clearance_time_s,
+                       problem.geometry)
+        if bare.clearance_time_s < problem.clearance_time_s:
+            try:
+                return attempt(p=bare, flag="gate_clearance_dropped")
+            except InfeasibleError:
+                if not rows:
+                    raise
+        return attempt(copy.copy(model).set_params(kinematic=False), bare,
+                       "kinematic_rows_dropped")
 
     # ---- internals -------------------------------------------------------------------------
 
@@ -507,11 +545,14 @@ class TMS:
 
     def _exact(self, cascade: OrderCascade, problem: Problem, keys: Sequence,
                kinematic: bool, deadline: float | None):
-        """The MILP of last resort: in this call without a deadline; with one, in the
+        """The MILP of last resort: in this call without a deadline or in a deterministic
+        pipeline (``"drivable"``; within half a period); else, in the
         background (:class:`~traffic_opt.tms.ordering.BackgroundSearch`), waited for only
         until the deadline. A search still running from an earlier tick is waited for
         instead of starting another; its order goes to the next tick."""
-        if deadline is None:
+        if deadline is None or PIPELINES[self.pipeline]["deterministic"]:
+            # in this call (within half a period, see ordering): whether a background
+            # search finishes before the deadline depends on the machine's speed
             return cascade.exact(problem, kinematic=kinematic)
         if not self._search.pending:
             self._search.start(cascade, problem, keys, kinematic=kinematic)
