@@ -46,6 +46,17 @@ def _without_goal_check(prox: LaneProximity, n_nodes: int) -> LaneProximity:
                                node_lane=empty_i, node_s0=empty_f, node_s1=empty_f)
 
 
+def _legs(itineraries: Sequence[Itinerary]) -> tuple[list, list, list]:
+    """Every leg of every itinerary, in order: the legs, their itinerary, their index in it."""
+    paths, owner, leg_of = [], [], []
+    for i, it in enumerate(itineraries):
+        for j, leg in enumerate(it.legs):
+            paths.append(leg)
+            owner.append(i)
+            leg_of.append(j)
+    return paths, owner, leg_of
+
+
 def zone_table(itineraries: Sequence[Itinerary], roadmap: Roadmap, proximity: LaneProximity,
                *, follow_tile_m: float | None = 4.0) -> np.ndarray:
     """Conflict zones between itineraries, in their global segment numbering.
@@ -58,12 +69,7 @@ def zone_table(itineraries: Sequence[Itinerary], roadmap: Roadmap, proximity: La
         is extended over the dwell after (before) it: the vehicle stands there.
     """
     prox = _without_goal_check(proximity, len(roadmap.nodes))
-    paths, owner, leg_of = [], [], []
-    for i, it in enumerate(itineraries):
-        for j, leg in enumerate(it.legs):
-            paths.append(leg)
-            owner.append(i)
-            leg_of.append(j)
+    paths, owner, leg_of = _legs(itineraries)
     owner_a, leg_a = np.array(owner, dtype=int), np.array(leg_of, dtype=int)
     if len(set(owner)) < 2:
         return np.zeros((0, 6), dtype=int)
@@ -274,12 +280,7 @@ def place_table(itineraries: Sequence[Itinerary], roadmap: Roadmap, proximity: L
     """
     ids = [str(k) for k in range(len(itineraries))] if ids is None else list(ids)
     prox = _without_goal_check(proximity, len(roadmap.nodes))
-    paths, owner, leg_of = [], [], []
-    for i, it in enumerate(itineraries):
-        for j, leg in enumerate(it.legs):
-            paths.append(leg)
-            owner.append(i)
-            leg_of.append(j)
+    paths, owner, leg_of = _legs(itineraries)
     if len(set(owner)) < 2:
         return _table([], [], [], [], itineraries, ids)
     try:
