@@ -17,11 +17,12 @@ import pytest
 import traffic_opt as to
 from traffic_opt import Problem, Schedule, Vehicle
 from traffic_opt.polynomials import bernstein_matrix, piece_range
-from traffic_opt.smoothing import spline, spline_budget, spline_choice, spline_qp
+from traffic_opt.smoothing import spline, spline_choice, spline_qp
 from traffic_opt.smoothing.paper import PaperSmoother
 from traffic_opt.smoothing.spline import SplineSmoother
 from traffic_opt.smoothing.spline_qp import FleetQP, FleetSolution
 
+from .clocks import slow_solves
 from .test_smoothers import make_schedule
 
 
@@ -167,20 +168,8 @@ def test_time_limit_stops_the_rounds_and_the_plan_stays_safe(monkeypatch):
     advances by 50 ms), and every vehicle gets the better of its last round's trajectory
     and the paper's: the plan still passes every safety check, and the vehicles are marked
     ``time_limit``. Without the budget the same schedule takes more rounds."""
-    import types
-
     sched = CASES["impossible"]()
-    real = spline_qp.solve_qp
-    clock = [0.0]
-
-    def slow(*args, **kw):
-        clock[0] += 0.05
-        return real(*args, **kw)
-
-    fake = types.SimpleNamespace(perf_counter=lambda: clock[0])
-    monkeypatch.setattr(spline_qp, "solve_qp", slow)
-    for module in (spline, spline_budget):  # (solve_qp reads the clock too)
-        monkeypatch.setattr(module, "time", fake)
+    slow_solves(monkeypatch, 0.05)
     free = SplineSmoother().smooth(sched)
     rounds = {i.rounds for i in free.info}  # one fleet QP served every vehicle
     assert not free.timed_out and len(rounds) == 1 and rounds.pop() > 2

@@ -3,16 +3,15 @@ rounds stop when the solves' iterations × QP size reach it, whatever the clock 
 
 from __future__ import annotations
 
-import types
-
 import numpy as np
 import pytest
 
 import traffic_opt as to
-from traffic_opt.smoothing import spline, spline_budget
+from traffic_opt.smoothing import spline
 from traffic_opt.smoothing.spline import SplineSmoother
 from traffic_opt.smoothing.spline_budget import QPBudget
 
+from .clocks import slow_solves
 from .test_smoothers import make_schedule
 
 
@@ -71,18 +70,7 @@ def test_work_limit_cuts_the_rounds_the_same_way_under_any_clock(monkeypatch):
     assert {i.status for i in cut.smoother_info} <= {"work_limit", "paper_better", "negative_speed"}
     assert cut.report.ok  # v ≥ 0, continuity, kept times: safe
 
-    real = spline_budget.solve_qp
-    clock = [0.0]
-
-    def slow(*args, **kw):
-        clock[0] += 10.0
-        return real(*args, **kw)
-
-    monkeypatch.setattr(spline_budget, "time", types.SimpleNamespace(perf_counter=lambda: clock[0]))
-    monkeypatch.setattr(spline, "time", types.SimpleNamespace(perf_counter=lambda: clock[0]))
-    from traffic_opt.smoothing import spline_qp
-
-    monkeypatch.setattr(spline_qp, "solve_qp", slow)
+    clock = slow_solves(monkeypatch, 10.0)
     again, spent_again = _spent(monkeypatch, SplineSmoother(work_limit=limit), sched)
     assert clock[0] >= 10.0 and spent_again == spent
     for a, b in zip(cut.trajectories, again.trajectories):

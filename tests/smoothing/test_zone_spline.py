@@ -250,25 +250,14 @@ def test_rest_nodes_stay_at_rest():
 def test_the_time_budget_stops_the_rounds_and_the_plan_stays_safe(monkeypatch):
     """A fake clock that every QP solve advances by 50 ms: with a 60 ms budget the rounds
     stop, and the plan still passes every safety check (kept times, zones, v ≥ 0)."""
-    import types
+    from traffic_opt.smoothing import zone_spline
 
-    from traffic_opt.smoothing import spline, spline_budget, spline_qp, zone_spline
-
+    from .clocks import slow_solves
     from .test_smoothers import make_schedule
 
     # limits no schedule meets: many rounds (as in test_spline)
     s = make_schedule(3, 2, 14, 0.2, a_max_mps2=0.01, j_max_mps3=0.01)
-    real = spline_qp.solve_qp
-    clock = [0.0]
-
-    def slow(*args, **kw):
-        clock[0] += 0.05
-        return real(*args, **kw)
-
-    fake = types.SimpleNamespace(perf_counter=lambda: clock[0])
-    monkeypatch.setattr(spline_qp, "solve_qp", slow)
-    for module in (spline, spline_budget, zone_spline):
-        monkeypatch.setattr(module, "time", fake)
+    slow_solves(monkeypatch, 0.05, zone_spline)
     assert not to.smooth(s, "zone_spline").smoother_timed_out
     pl = to.smooth(s, "zone_spline", time_limit_s=0.06)
     assert pl.smoother_timed_out and pl.report.ok
